@@ -141,9 +141,13 @@ STAGE1_REWARDS: Mapping[str, float] = {
     'joint_motion': -2.0e-7,
     'foot_slip': -0.4,
 }
-#: Paper Table 6 (stage 2): stage 1 without the three imitation terms.
+#: Paper Table 6 (stage 2): stage 1 without the three imitation terms, and one deviation:
+#: the linear-velocity tracking weight doubled. Without imitation nothing else pulls the
+#: gait to the commanded speed, and the first shipped policy (weight 1.0) walked at 0.84
+#: of the command (lateral at a quarter of it); see training/README.md.
 STAGE2_REWARDS: Mapping[str, float] = {
-    k: v for k, v in STAGE1_REWARDS.items() if not k.endswith('_imitation')}
+    **{k: v for k, v in STAGE1_REWARDS.items() if not k.endswith('_imitation')},
+    'lin_vel_tracking': 2.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -237,10 +241,10 @@ def default_config(smoke: bool = False) -> TrainConfig:
     stage1_env = EnvConfig()
     stage2_env = dataclasses.replace(
         stage1_env, decap=DecapConfig(enabled=False),
-        terrain=TerrainConfig(kind='rough'),
+        terrain=TerrainConfig(kind='mixed'),
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
     stage1_ppo = PPOConfig()
-    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1000)
+    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1500)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)

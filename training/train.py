@@ -2,12 +2,16 @@
 
 Resumable: a stage with ``final.pt`` is done and skipped; a stage with checkpoints
 continues from the last one; stage 2 starts from stage 1's final weights. Each stage
-exports ``policy.onnx`` (checked against torch to 1e-5). ``--ship`` evaluates the last
-stage's policy and installs it as ``hexapod_policy/models/policy.onnx`` with a sidecar
-``policy.json`` (config, seed, command, revision, training time, evaluation, speed).
+records its config (``stage_config.json``); a stage whose config has changed since is
+neither skipped nor resumed (the run stops and names the fields) until ``--restart``
+discards it and the stages after it. Each stage exports ``policy.onnx`` (checked
+against torch to 1e-5). ``--ship`` evaluates the last stage's policy and installs it as
+``hexapod_policy/models/policy.onnx`` with a sidecar ``policy.json`` (config, seed,
+command, revision, training time, evaluation, speed).
 
     python -m training.train                 # the full curriculum (runs/train)
     python -m training.train --smoke         # seconds-long run of both stages (runs/smoke)
+    python -m training.train --restart stage2  # retrain stage 2 on the finished stage 1
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from training.config import TrainConfig, default_config
+from training.config import StageConfig, TrainConfig, default_config
 from training.export import EXPORT_TOLERANCE, contract_for, export_actor, max_export_error
 
 LOG = logging.getLogger('training')
@@ -42,6 +46,37 @@ def git_revision() -> str:
     except (OSError, subprocess.CalledProcessError):
         rev = 'unknown'
     return rev
+
+
+class StageConfigMismatch(RuntimeError):
+    """A stage's recorded config differs from the one it would be resumed or skipped with."""
+
+
+def _differences(a: object, b: object, prefix: str = '') -> list[str]:
+    """Dotted paths where two JSON-like trees differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b))
+                for d in _differences(a.get(k), b.get(k), f'{prefix}{k}.')]
+    return [] if a == b else [prefix.rstrip('.')]
+
+
+def check_stage_config(stage: StageConfig, stage_dir: pathlib.Path) -> None:
+    """Record the stage's config, or raise if the recorded one differs from it."""
+    current = json.loads(json.dumps(dataclasses.asdict(stage), default=str))
+    path = stage_dir / 'stage_config.json'
+    if path.exists():
+        recorded = json.loads(path.read_text())
+        changed = _differences(recorded, current)
+        if changed:
+            raise StageConfigMismatch(
+                f'{stage.name}: the config has changed since {stage_dir} was trained '
+                f'({", ".join(changed)}); run with --restart {stage.name} to retrain it')
+        return
+    if any(stage_dir.glob('*.pt')):
+        LOG.warning('%s: no recorded config beside its checkpoints; taking the current one',
+                    stage.name)
+    stage_dir.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(current, indent=2))
 
 
 def physics_ceiling(model: mujoco.MjModel, num: int, threads: int, substeps: int,
@@ -91,6 +126,7 @@ def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path) -> dict:
     stage = config.stages[index]
     stage_dir = run_dir / stage.name
     summary_path = stage_dir / 'summary.json'
+    check_stage_config(stage, stage_dir)
     if (stage_dir / 'final.pt').exists() and (stage_dir / 'policy.onnx').exists():
         LOG.info('%s already trained (%s); skipping', stage.name, stage_dir / 'final.pt')
         return json.loads(summary_path.read_text())
@@ -157,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--stages', nargs='+', default=None, help='run only these stages')
     parser.add_argument('--seed', type=int, default=None)
     parser.add_argument('--fresh', action='store_true', help='delete the run directory first')
+    parser.add_argument('--restart', metavar='STAGE', default=None,
+                        help='discard this stage and the stages after it, keep the earlier')
     parser.add_argument('--ship', action='store_true',
                         help='evaluate and install the final policy into hexapod_policy')
     parser.add_argument('--eval-episodes', type=int, default=20)
@@ -169,10 +207,17 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = args.run_dir or REPO / config.run_dir
     if args.fresh and run_dir.exists():
         shutil.rmtree(run_dir)
+    names = [s.name for s in config.stages]
+    if args.restart is not None:
+        if args.restart not in names:
+            parser.error(f'--restart: no stage {args.restart!r} (stages: {", ".join(names)})')
+        for name in names[names.index(args.restart):]:
+            if (run_dir / name).exists():
+                LOG.info('--restart: discarding %s', run_dir / name)
+                shutil.rmtree(run_dir / name)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / 'config.json').write_text(json.dumps(dataclasses.asdict(config), indent=2,
                                                     default=str))
-    names = [s.name for s in config.stages]
     wanted = args.stages or names
     summaries = {}
     for index, name in enumerate(names):
