@@ -3,7 +3,9 @@
 A thin ROS 2 wrapper: it validates and stores the latest ``joint_states``, ``imu/data``
 and ``cmd_vel``, and once per control period builds the observation (in the runner's
 preallocated buffer, with :mod:`hexapod_policy.observation`), runs the policy and
-publishes clipped torques on ``joint_effort_cmd``. What it publishes is decided by the
+publishes clipped torques on ``joint_effort_cmd``. The step itself (gait clock,
+observation, inference, torque-speed envelope) is :class:`~hexapod_policy.controller.
+PolicyController`, which the no-ROS checks run too. What it publishes is decided by the
 :class:`~hexapod_policy.supervisor.Supervisor`: policy torques when ``active``, damping
 ``-Kd qd`` then zeros in ``safe``. In the initial ``standby`` nothing is published, so the
 driver or sim keeps its own no-command behaviour (the sim bridge holds the home pose);
@@ -36,15 +38,14 @@ from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from hexapod_description.actuator import torque_speed_limit
 from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
 from hexapod_policy.config import PARAMETERS, ConfigError, NodeConfig, usage
 from hexapod_policy.contract import ContractError
-from hexapod_policy.observation import build_observation, quat_to_projected_gravity
+from hexapod_policy.controller import PolicyController
+from hexapod_policy.observation import quat_to_projected_gravity
 from hexapod_policy.runner import InferenceStatus, ModelError, PolicyRunner
 from hexapod_policy.supervisor import (
     Input, Output, State, Supervisor, Transition)
-from hexapod_rtmg.gait import GaitClock
 
 #: Longest wait of the main loop before it looks at the stop flag again (s).
 SPIN_TIMEOUT_S = 0.1
@@ -121,8 +122,8 @@ class PolicyNode(Node):
         self.runner = PolicyRunner(cfg.model_path, cfg.contract(), cfg.inference_threads)
         now = self._now_s()
         self.supervisor = Supervisor(cfg.supervisor(), now)
-        self.gait = GaitClock(cfg.gait_period, 1)
-        self._gait_running = False
+        self.controller = PolicyController(self.runner, cfg.control_period, cfg.gait_period,
+                                           cfg.torque_limit, cfg.torque_speed_limit)
         # Latest valid inputs, (1, n) rows as the batch-first observation module wants.
         self._q = np.zeros((1, NUM_JOINTS))
         self._qd = np.zeros((1, NUM_JOINTS))
@@ -132,7 +133,6 @@ class PolicyNode(Node):
         self._cmd = np.zeros((1, 3))
         self._zero_cmd = np.zeros((1, 3))
         self._cmd_limit = np.asarray(cfg.max_cmd_vel)
-        self._prev_tau = np.zeros((1, NUM_JOINTS))
         self._damping = np.zeros(NUM_JOINTS)
         self._torque_limit = np.asarray(cfg.torque_limit)
         self._last_trigger_stamp: float | None = None
@@ -313,25 +313,11 @@ class PolicyNode(Node):
 
     def _policy_torque(self, now: float) -> np.ndarray | None:
         """Run the policy on the current inputs; None (and safe) when its output is unusable."""
-        # One policy step is one control period of gait, as in training: a late step
-        # does not make the clock skip ahead of the body it describes.
-        if not self._gait_running:
-            self.gait.reset()
-            self._gait_running = True
-        else:
-            self.gait.advance(self.config.control_period)
         cmd = self._cmd if self.supervisor.command_fresh(now) else self._zero_cmd
-        build_observation(self._gyro, self._quat, cmd, self._q, self._qd, self._prev_tau,
-                          self.gait.phase, out=self.runner.obs)
-        status = self.runner.run()
+        status = self.controller.step(self._gyro, self._quat, cmd, self._q, self._qd)
         self._inference_window.add(self.runner.last_inference_s)
         if status is InferenceStatus.OK:
-            if self.config.torque_speed_limit:
-                # The quantity training applied and fed back (obs 45:63): the clipped
-                # torque through the servo's envelope at the measured joint speed.
-                self.runner.tau[:] = torque_speed_limit(self.runner.tau, self._qd[0],
-                                                        self._torque_limit)
-            return self.runner.tau
+            return self.controller.tau
         self._transitioned(self.supervisor.policy_fault(
             now, f'{status.value}: {self.runner.last_error}'))
         return None
@@ -363,7 +349,7 @@ class PolicyNode(Node):
         if self.supervisor.output(now) is Output.POLICY:
             tau = self._policy_torque(now)
         if self.supervisor.state is not State.ACTIVE:
-            self._gait_running = False
+            self.controller.restart()
         if tau is None:
             if self.supervisor.output(now) is Output.DAMPING:
                 tau = self._damping_torque(now)
@@ -375,7 +361,7 @@ class PolicyNode(Node):
         publish = self._published or self.supervisor.state is not State.STANDBY
         if publish:
             self._publish_effort(tau)
-        self._prev_tau[0] = tau
+        self.controller.sent(tau)
         self._last_step = now
         self.steps += 1
         done = time.perf_counter()
