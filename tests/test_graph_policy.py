@@ -99,3 +99,27 @@ def test_wrong_onnx_stops_the_graph_with_the_mismatch_named(tmp_path) -> None:
     assert reason is not None and 'policy_node' in reason
     log = (tmp_path / 'policy_node.log').read_text()
     assert 'obs_layout_version' in log or 'layout' in log, log[-2000:]
+
+
+@pytest.mark.slow
+def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_path) -> None:
+    """The ROS layer (DDS, the sim clock, the joint_states trigger) adds nothing the policy
+    would notice: the graph walks a profile at the speeds of the same physics and policy
+    step called directly (hexapod_bringup.reference)."""
+    from hexapod_bringup.graph import load_graph
+    from hexapod_bringup.reference import run_reference
+    from hexapod_bringup.run_sim import run_graph_profile
+    from hexapod_bringup.scenario import Segment, segment_speeds
+
+    profile = (Segment('forward', 6.0, vx=0.1), Segment('turn', 5.0, wz=0.3))
+    graph = load_graph('sim_policy')
+    nodes = {'sim_bridge': {'mode': 'lockstep', 'lockstep_timeout': 2.0}}
+    rec, reason = run_graph_profile(graph, profile, node_overrides=nodes,
+                                    overrides={'use_sim_time': True}, log_dir=tmp_path,
+                                    wall_limit_s=120.0)
+    assert reason is None, reason
+    reference = run_reference(graph, profile, node_overrides=nodes)
+    for ros, ref in zip(segment_speeds(rec, profile), segment_speeds(reference, profile)):
+        np.testing.assert_allclose(ros['measured'], ref['measured'], atol=0.015,
+                                   err_msg=ros['segment'])
+    assert segment_speeds(rec, profile)[0]['measured'][0] > 0.03  # it does walk

@@ -126,6 +126,31 @@ def resolve_params_file(ref: str) -> pathlib.Path:
     return resolved
 
 
+def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested parameter dictionaries -> dotted names, as ROS 2 reads a params file."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def node_parameters(node: NodeSpec, extra_overrides: Mapping[str, Any] | None = None
+                    ) -> dict[str, Any]:
+    """The parameters ``node`` starts with beyond its declared defaults: its params files
+    (wildcard ``/**`` and its own name's sections, in order), then its overrides."""
+    values: dict[str, Any] = {}
+    for ref in node.params:
+        data = yaml.safe_load(resolve_params_file(ref).read_text()) or {}
+        for section in ('/**', node.name, f'/{node.name}'):
+            values.update(_flatten((data.get(section) or {}).get('ros__parameters') or {}))
+    values.update(node.overrides)
+    values.update(extra_overrides or {})
+    return values
+
+
 def node_command(node: NodeSpec, namespace: str = '',
                  extra_overrides: Mapping[str, Any] | None = None) -> list[str]:
     """The argv that ``ros2 run`` would execute for ``node`` with its parameters."""

@@ -4,6 +4,10 @@ Starts the simulation graph (``sim_bridge`` + ``policy_node`` when a shipped pol
 exists, else + ``rtmg_node``, the paper's position baseline), drives ``cmd_vel`` through
 :data:`hexapod_bringup.scenario.DEFAULT_PROFILE` in sim time, records ``sim/odom`` and
 writes ``<out>/report.json`` and ``<out>/tracking.png`` (and a video when asked).
+
+Under the policy the report also holds the no-ROS reference of the same run
+(:mod:`hexapod_bringup.reference`: the graph's physics and policy step called directly)
+and, per segment, the mean speeds of both: the difference is what the ROS layer adds.
 """
 
 from __future__ import annotations
@@ -26,8 +30,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
+from hexapod_bringup.reference import run_reference
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, Recording, Segment, command_at,
-                                      compute_report, plot_tracking, profile_duration)
+                                      compute_report, plot_tracking, profile_duration,
+                                      segment_speeds)
 
 LOG = logging.getLogger('run_sim')
 SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')
@@ -178,6 +184,19 @@ def _ground(scene: str) -> Callable[[np.ndarray], np.ndarray] | None:
     return course.height_at if course is not None else None
 
 
+def reference_figures(report: dict, reference: Recording,
+                      ground: Callable[[np.ndarray], np.ndarray] | None) -> dict:
+    """The reference run's figures and, per segment, how far the ROS run's speeds are."""
+    figures = compute_report(reference, ground=ground)
+    segments = segment_speeds(reference, DEFAULT_PROFILE)
+    diffs = [abs(a - b) for ros, ref in zip(report['segments'], segments)
+             if ros['measured'] and ref['measured']
+             for a, b in zip(ros['measured'], ref['measured'])]
+    keep = ('vx_rmse', 'vy_rmse', 'wz_rmse', 'fell', 'distance_m', 'torso_osc')
+    return {**{k: figures[k] for k in keep}, 'segments': segments,
+            'max_segment_speed_difference': max(diffs) if diffs else None}
+
+
 def main(args: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format='[run_sim] %(message)s')
     opts = build_parser().parse_args(args)
@@ -205,14 +224,28 @@ def main(args: list[str] | None = None) -> int:
         return 1
     report = {'controller': controller, 'scene': opts.scene,
               'model': str(model) if controller == 'policy' else None,
-              **compute_report(rec, ground=_ground(opts.scene)), 'wall_time_s': round(wall, 2)}
+              **compute_report(rec, ground=_ground(opts.scene)), 'wall_time_s': round(wall, 2),
+              'segments': segment_speeds(rec, DEFAULT_PROFILE)}
+    reference = None
+    if controller == 'policy':
+        reference = run_reference(graph, DEFAULT_PROFILE, node_overrides=node_overrides)
+        report['no_ros_reference'] = reference_figures(report, reference,
+                                                       _ground(opts.scene))
     (opts.out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
     plot_tracking(rec, str(opts.out / 'tracking.png'),
-                  f'{controller} on {opts.scene}: commanded vs measured')
+                  f'{controller} on {opts.scene}: commanded vs measured', reference=reference)
     LOG.info('report: %s', opts.out / 'report.json')
     for key in ('controller', 'scene', 'sim_time_s', 'wall_time_s', 'vx_rmse', 'vy_rmse',
                 'wz_rmse', 'fell', 'distance_m', 'torso_osc'):
         LOG.info('  %-12s %s', key, report[key])
+    for seg in report['segments']:
+        LOG.info('  %-8s command %s measured %s', seg['segment'], seg['command'],
+                 [round(v, 3) for v in seg['measured'] or []])
+    if 'no_ros_reference' in report:
+        ref = report['no_ros_reference']
+        LOG.info('  no-ROS reference: vx/vy/wz RMSE %.3f/%.3f/%.3f, largest segment speed '
+                 'difference ROS - reference %.3f', ref['vx_rmse'], ref['vy_rmse'],
+                 ref['wz_rmse'], ref['max_segment_speed_difference'])
     return 0
 
 

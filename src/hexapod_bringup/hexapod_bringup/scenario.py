@@ -135,8 +135,25 @@ def compute_report(rec: Recording, *, smooth_s: float = GAIT_CYCLE_S, fall_heigh
     return report
 
 
-def plot_tracking(rec: Recording, path: str, title: str = '') -> None:
-    """Write a PNG of commanded vs measured vx, vy, wz over time."""
+def segment_speeds(rec: Recording, profile: Sequence[Segment],
+                   skip_s: float = 2.0 * GAIT_CYCLE_S) -> list[dict]:
+    """Per segment: its command and the mean measured (vx, vy, wz) after ``skip_s`` of it
+    (the change of gait settles in about a cycle), or None where no sample is left."""
+    t = np.asarray(rec.t)
+    vel = np.asarray(rec.vel)[:, :3] if rec.vel else np.zeros((0, 3))
+    out, start = [], 0.0
+    for seg in profile:
+        mask = (t >= start + min(skip_s, seg.duration / 2)) & (t < start + seg.duration)
+        out.append({'segment': seg.name, 'command': [seg.vx, seg.vy, seg.wz],
+                    'measured': ([float(v) for v in vel[mask].mean(axis=0)]
+                                 if mask.any() else None)})
+        start += seg.duration
+    return out
+
+
+def plot_tracking(rec: Recording, path: str, title: str = '',
+                  reference: Recording | None = None) -> None:
+    """Write a PNG of commanded vs measured vx, vy, wz over time (and a reference run's)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -145,12 +162,22 @@ def plot_tracking(rec: Recording, path: str, title: str = '') -> None:
     cmd = np.asarray(rec.cmd)
     vel = np.asarray(rec.vel)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.02
-    smooth = moving_average(vel[:, :3], max(1, int(round(GAIT_CYCLE_S / dt))))
+    window = max(1, int(round(GAIT_CYCLE_S / dt)))
+    smooth = moving_average(vel[:, :3], window)
+    ref_t = ref_smooth = None
+    if reference is not None and len(reference.t) > 1:
+        ref_t = np.asarray(reference.t) - rec.t[0]  # both on the profile clock
+        ref_dt = float(np.median(np.diff(reference.t)))
+        ref_smooth = moving_average(np.asarray(reference.vel)[:, :3],
+                                    max(1, int(round(GAIT_CYCLE_S / ref_dt))))
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     labels = ('vx [m/s]', 'vy [m/s]', 'wz [rad/s]')
     for i, ax in enumerate(axes):
         ax.plot(t, vel[:, i], color='0.75', lw=0.8, label='measured')
         ax.plot(t, smooth[:, i], color='tab:blue', lw=1.5, label='measured (1 gait cycle avg)')
+        if ref_smooth is not None:
+            ax.plot(ref_t, ref_smooth[:, i], color='tab:green', lw=1.2,
+                    label='no-ROS reference (1 gait cycle avg)')
         ax.plot(t, cmd[:, i], color='tab:red', lw=1.5, ls='--', label='commanded')
         ax.set_ylabel(labels[i])
         ax.grid(alpha=0.3)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, Recording, Segment, command_at,
-                                      compute_report, moving_average, profile_duration)
+                                      compute_report, moving_average, profile_duration,
+                                      segment_speeds)
 
 
 def test_profile_covers_forward_lateral_turn_stop_in_about_30_s() -> None:
@@ -58,3 +59,19 @@ def test_fall_is_detected_with_its_time() -> None:
 def test_too_few_samples_is_an_error() -> None:
     with pytest.raises(ValueError):
         compute_report(Recording())
+
+
+def test_segment_speeds_average_each_segment_after_its_settling_time() -> None:
+    profile = (Segment('stand', 4.0), Segment('forward', 6.0, vx=0.1))
+    rec = Recording()
+    for k in range(500):
+        t = k * 0.02
+        vx = 0.0 if t < 4.0 else (0.3 if t < 6.0 else 0.08)  # a transient, then steady
+        rec.append(t, command_at(profile, t), (0.0, 0.0, 0.13), (vx, 0.01, 0.0, 0.0, 0.0), 1.0)
+    stand, forward = segment_speeds(rec, profile, skip_s=2.0)
+    assert stand['command'] == [0.0, 0.0, 0.0] and forward['command'] == [0.1, 0.0, 0.0]
+    assert stand['measured'] == pytest.approx([0.0, 0.01, 0.0])
+    assert forward['measured'] == pytest.approx([0.08, 0.01, 0.0])  # the transient skipped
+    short = segment_speeds(rec, (Segment('blip', 0.1), Segment('rest', 100.0)), skip_s=2.0)
+    assert short[0]['measured'] is not None  # a short segment keeps its second half
+    assert segment_speeds(Recording(), profile)[0]['measured'] is None

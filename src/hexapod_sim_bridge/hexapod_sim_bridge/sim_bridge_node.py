@@ -21,6 +21,7 @@ import sys
 import time
 from collections import Counter
 from dataclasses import dataclass, fields
+from typing import Any, Mapping
 
 import numpy as np
 import rclpy
@@ -168,6 +169,31 @@ def _set_vector(target, xyz) -> None:
     target.x, target.y, target.z = (float(v) for v in xyz)
 
 
+def default_params(**overrides: Any) -> dict[str, Any]:
+    """Every parameter's declared default, with ``overrides`` (unknown names rejected)."""
+    values = {param.name: param.default for param in PARAMETERS}
+    unknown = set(overrides) - set(values)
+    if unknown:
+        raise ValueError(f'unknown sim_bridge parameters {sorted(unknown)}')
+    values.update(overrides)
+    return values
+
+
+def sim_config(p: Mapping[str, Any]) -> SimConfig:
+    """The :class:`SimConfig` of a full parameter mapping (the node's, or a no-ROS run's)."""
+    sensor_names = {f.name for f in fields(SensorConfig)}
+    physics_names = {f.name for f in fields(PhysicsConfig)}
+    return SimConfig(
+        scene=p['scene'], rough_height=p['rough_height'], terrain_seed=p['terrain_seed'],
+        control_period=p['control_period'], kp=p['kp'], kd=p['kd'],
+        damping_kd=p['damping_kd'], command_timeout_periods=p['command_timeout_periods'],
+        damping_periods=p['damping_periods'],
+        hold_home_until_command=p['hold_home_until_command'],
+        torque_speed_envelope=p['torque_speed_envelope'],
+        sensors=SensorConfig(**{n: p[f'sensors.{n}'] for n in sensor_names}),
+        physics=PhysicsConfig(**{n: float(p[f'physics.{n}']) for n in physics_names}))
+
+
 class SimBridgeNode(Node):
     """The simulated robot's ROS face. Raises ValueError/ModelLoadError on bad parameters."""
 
@@ -188,17 +214,7 @@ class SimBridgeNode(Node):
         for name in ('imu_frame_id', 'odom_frame_id', 'base_frame_id'):
             if not p[name]:
                 raise ValueError(f'{name} must be a non-empty frame name')
-        sensor_names = {f.name for f in fields(SensorConfig)}
-        physics_names = {f.name for f in fields(PhysicsConfig)}
-        self.config = SimConfig(
-            scene=p['scene'], rough_height=p['rough_height'], terrain_seed=p['terrain_seed'],
-            control_period=p['control_period'], kp=p['kp'], kd=p['kd'],
-            damping_kd=p['damping_kd'], command_timeout_periods=p['command_timeout_periods'],
-            damping_periods=p['damping_periods'],
-            hold_home_until_command=p['hold_home_until_command'],
-            torque_speed_envelope=p['torque_speed_envelope'],
-            sensors=SensorConfig(**{n: p[f'sensors.{n}'] for n in sensor_names}),
-            physics=PhysicsConfig(**{n: float(p[f'physics.{n}']) for n in physics_names}))
+        self.config = sim_config(p)
         self.core = SimCore(self.config)
         self.frames = (p['imu_frame_id'], p['odom_frame_id'], p['base_frame_id'])
         if p['video_path']:
