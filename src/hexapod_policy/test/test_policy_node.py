@@ -315,11 +315,19 @@ def test_joint_states_triggered_loop_steps_once_per_period(harness):
     assert np.median(np.diff([c[0] for c in commands])) == CONTROL_NS
     assert np.allclose(commands[-1][1], Q_OFFSET, rtol=1e-5)
     robot.joint_states_on = False  # the watchdog timer still steps and goes safe
+    stopped_ns = robot.sim_ns
     wait_state(node, State.SAFE)
     assert node.supervisor.reason.startswith('joint_states stale')
     age = node.supervisor.since - node.supervisor.last_arrival(Input.JOINT_STATES)
     assert age <= node.supervisor.config.stale_after + PERIOD + 1e-6
-    assert robot.lockstep_timeouts == 0  # a command every period, sensors or not
+    robot.advance(0.2)
+    # Without samples the timer steps: first 1.5 periods after the last sample (one tick
+    # late for a harness that waits every period, so it may time out once), then every
+    # period, in safe as well (damping, then zeros).
+    assert robot.lockstep_timeouts <= 1
+    stamps = [c[0] for c in robot.efforts_after(stopped_ns)]
+    assert len(stamps) >= 10 and np.diff(stamps).max() <= 2 * CONTROL_NS
+    assert np.median(np.diff(stamps)) == CONTROL_NS
 
 
 def test_a_clock_jumping_back_goes_safe_and_keeps_running(harness):
