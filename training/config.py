@@ -238,13 +238,17 @@ class TrainConfig:
 
 def default_config(smoke: bool = False) -> TrainConfig:
     """The shipped two-stage curriculum; ``smoke`` shrinks it to a seconds-long run."""
-    stage1_env = EnvConfig()
+    # DecAP k = 50 instead of the paper's 100 (a deviation, see training/README.md): with
+    # k = 100 the prior still weighs 0.008 after 2000 x 24 steps, and the first shipped
+    # stage-1 policy leaned on it (its speed ratio fell from 0.71 to 0.30 without it).
+    # k = 50 leaves the last ~600 updates of stage 1 prior-free (weight < 1e-3).
+    stage1_env = dataclasses.replace(EnvConfig(), decap=DecapConfig(k=50.0))
     stage2_env = dataclasses.replace(
         stage1_env, decap=DecapConfig(enabled=False),
         terrain=TerrainConfig(kind='mixed'),
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
     stage1_ppo = PPOConfig()
-    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1500)
+    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1000)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
