@@ -88,3 +88,32 @@ def test_smoke_training_of_both_stages_exports_a_policy_the_node_accepts(
     assert runner.run().value == 'ok'
     # Resuming a finished run trains nothing more and keeps the files.
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
+
+
+def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -> None:
+    from training.train import StageConfigMismatch, check_stage_config, main
+
+    stage = default_config(smoke=True).stages[1]
+    check_stage_config(stage, tmp_path / 'stage2')  # first time: recorded
+    check_stage_config(stage, tmp_path / 'stage2')  # unchanged: fine
+    changed = dataclasses.replace(stage, ppo=dataclasses.replace(stage.ppo, max_iterations=7))
+    with pytest.raises(StageConfigMismatch, match=r'ppo\.max_iterations.*--restart stage2'):
+        check_stage_config(changed, tmp_path / 'stage2')
+    # --restart discards the named stage and the ones after it, keeps the earlier.
+    (tmp_path / 'stage1').mkdir()
+    (tmp_path / 'stage1' / 'keep').write_text('x')
+    with pytest.raises(SystemExit):  # no such stage: nothing is discarded
+        main(['--smoke', '--run-dir', str(tmp_path), '--restart', 'stage9'])
+    assert (tmp_path / 'stage2' / 'stage_config.json').exists()
+    assert main(['--smoke', '--run-dir', str(tmp_path), '--restart', 'stage2',
+                 '--stages', 'stage1']) == 0
+    assert not (tmp_path / 'stage2').exists()
+    assert (tmp_path / 'stage1' / 'keep').exists() and (tmp_path / 'stage1' / 'final.pt').exists()
+
+
+def test_the_env_counts_its_physics_time_for_the_in_run_ceiling() -> None:
+    env = HexapodBatchEnv(SMALL, RewardConfig(), seed=0)
+    before = env.physics_s
+    for _ in range(5):
+        env.step(np.zeros((SMALL.num_envs, NUM_JOINTS)))
+    assert env.physics_s > before

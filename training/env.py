@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 import mujoco
 import mujoco.batch
@@ -103,6 +104,9 @@ class HexapodBatchEnv:
         self.dt = config.control_dt
         self.max_episode_steps = int(round(config.episode_s / self.dt))
         self.global_step = 0
+        #: Wall seconds spent inside ``mujoco.batch`` stepping: the physics-only ceiling of
+        #: a run is its step count over this (same model, N, threads and robot states).
+        self.physics_s = 0.0
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self.command = np.zeros((n, 3))
         self.cmd_steps = np.zeros(n, dtype=np.int64)
@@ -282,6 +286,7 @@ class HexapodBatchEnv:
         self._bias[:, act, 1] = -d * cfg.decap.kp if d > 1e-6 else 0.0
         self._bias[:, act, 2] = -d * cfg.decap.kd if d > 1e-6 else 0.0
         self._apply_pushes()
+        started = time.perf_counter()
         try:
             self.batch.step(nstep=self.substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
             failed = np.zeros(self.num, dtype=bool)
@@ -289,6 +294,7 @@ class HexapodBatchEnv:
             failed = np.zeros(self.num, dtype=bool)
             failed[exc.ids] = True
             LOG.warning('%s', exc)
+        self.physics_s += time.perf_counter() - started
         self.global_step += 1
         self.episode_steps += 1
         self.cmd_steps += 1

@@ -116,6 +116,7 @@ class StageRunner:
         start_iter = self.iteration
         t_start = time.perf_counter()
         collect_total = 0.0
+        physics_start = self.env.physics_s
         summary: dict = {}
         while self.iteration < p.max_iterations:
             t0 = time.perf_counter()
@@ -164,11 +165,17 @@ class StageRunner:
             summary = row
         writer.close()
         self.save('final.pt')
+        steps = (self.iteration - start_iter) * p.num_steps_per_env * self.env.num
+        physics_s = self.env.physics_s - physics_start
         summary = {**summary, 'iterations': self.iteration,
                    'wall_s': time.perf_counter() - t_start,
-                   'collect_steps_per_s_mean': (
-                       (self.iteration - start_iter) * p.num_steps_per_env * self.env.num
-                       / collect_total) if collect_total else float('nan')}
+                   'collect_steps_per_s_mean': steps / collect_total if collect_total
+                   else float('nan'),
+                   # The ceiling in this very run: the same steps had they cost physics only.
+                   'physics_ceiling_steps_per_s': steps / physics_s if physics_s
+                   else float('nan')}
+        summary['fraction_of_ceiling'] = (summary['collect_steps_per_s_mean']
+                                          / summary['physics_ceiling_steps_per_s'])
         (self.dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=float))
         return summary
 

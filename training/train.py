@@ -26,8 +26,6 @@ import subprocess
 import sys
 import time
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from training.config import StageConfig, TrainConfig, default_config
@@ -79,19 +77,6 @@ def check_stage_config(stage: StageConfig, stage_dir: pathlib.Path) -> None:
     path.write_text(json.dumps(current, indent=2))
 
 
-def physics_ceiling(model: mujoco.MjModel, num: int, threads: int, substeps: int,
-                    seconds: float = 3.0) -> float:
-    """Policy steps/s of bare ``mujoco.batch`` stepping: the environment's upper bound."""
-    batch = mujoco.batch.Batch(model, num, threads)
-    batch.reset(keyframe=0)
-    batch.step(nstep=substeps)
-    count, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        batch.step(nstep=substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
-        count += 1
-    return count * num / (time.perf_counter() - start)
-
-
 def plot_curves(run_dir: pathlib.Path, names: list[str]) -> None:
     """Reward curves per stage, like the paper's Fig. 5 and 6 (mean return per update)."""
     import csv
@@ -119,7 +104,8 @@ def plot_curves(run_dir: pathlib.Path, names: list[str]) -> None:
         plt.close(fig)
 
 
-def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path) -> dict:
+def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path,
+              revision: str) -> dict:
     """Train (or resume, or skip) stage ``index``; export its ONNX; return its summary."""
     from training.runner import StageRunner
 
@@ -140,14 +126,10 @@ def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path) -> dict:
         LOG.info('%s: initialised from %s', stage.name, init)
         runner.load(init, weights_only=True)
     summary = runner.train()
-    summary['physics_ceiling_steps_per_s'] = physics_ceiling(
-        runner.env.model, runner.env.num, stage.env.num_threads, runner.env.substeps)
-    summary['fraction_of_ceiling'] = (summary['collect_steps_per_s_mean']
-                                      / summary['physics_ceiling_steps_per_s'])
     onnx_path = stage_dir / 'policy.onnx'
     export_actor(runner.alg.get_policy(), onnx_path, contract_for(stage.env),
                  {'stage': stage.name, 'iterations': runner.iteration,
-                  'revision': git_revision(), 'seed': config.seed})
+                  'revision': revision, 'seed': config.seed})
     summary['export_max_abs_error'] = max_export_error(runner.alg.get_policy(), onnx_path)
     if summary['export_max_abs_error'] > EXPORT_TOLERANCE:
         raise RuntimeError(f'{onnx_path}: torch and onnxruntime differ by '
@@ -160,7 +142,7 @@ def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path) -> dict:
 
 
 def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: str,
-         episodes: int) -> pathlib.Path:
+         episodes: int, revision: str) -> pathlib.Path:
     """Evaluate the last stage's policy and install it with its sidecar."""
     from training.evaluate import evaluate
 
@@ -171,7 +153,7 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
     target = SHIP_DIR / 'policy.onnx'
     shutil.copyfile(final, target)
     sidecar = {
-        'command': command, 'seed': config.seed, 'revision': git_revision(),
+        'command': command, 'seed': config.seed, 'revision': revision,
         'trained_at': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         'training_wall_s': {k: v.get('wall_s') for k, v in summaries.items()},
         'stages': summaries, 'evaluation': evaluation,
@@ -201,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(asctime)s %(name)s: %(message)s',
                         datefmt='%H:%M:%S')
+    revision = git_revision()  # the code that trains, before the run writes anything
     config = default_config(smoke=args.smoke)
     if args.seed is not None:
         config = dataclasses.replace(config, seed=args.seed)
@@ -222,11 +205,11 @@ def main(argv: list[str] | None = None) -> int:
     summaries = {}
     for index, name in enumerate(names):
         if name in wanted:
-            summaries[name] = run_stage(config, index, run_dir)
+            summaries[name] = run_stage(config, index, run_dir, revision)
     plot_curves(run_dir, names)
     if args.ship:
         command = 'python -m training.train ' + ' '.join(argv or sys.argv[1:])
-        ship(config, run_dir, summaries, command, args.eval_episodes)
+        ship(config, run_dir, summaries, command, args.eval_episodes, revision)
     return 0
 
 
