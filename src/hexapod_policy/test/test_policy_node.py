@@ -117,11 +117,15 @@ def test_stale_imu_goes_safe_within_three_periods_then_damps_then_off(harness):
     robot.advance(0.4)
     after = robot.efforts_after(int(round(transition.time * 1e9)) - 1)
     damping = np.clip(-0.5 * robot.qd, -TORQUE_LIMIT, TORQUE_LIMIT)
-    in_damping = [tau for stamp, tau in after if stamp * 1e-9 < transition.time + 0.2 - 1e-9]
-    off = [tau for stamp, tau in after if stamp * 1e-9 >= transition.time + 0.2 - 1e-9]
-    assert len(in_damping) == 10 and len(off) >= 5
-    assert all(np.allclose(tau, damping) for tau in in_damping)
-    assert all(np.all(tau == 0.0) for tau in off)
+    # Damping for 0.2 s (10 periods), then zeros. A command is stamped with the sample it
+    # answers, which may lead the node's clock by one /clock tick, so the switch may show
+    # one period either way in the stamps; the order and the values may not vary.
+    kinds = ['damping' if np.allclose(tau, damping) else 'off' if np.all(tau == 0.0)
+             else 'other' for _, tau in after]
+    assert 'other' not in kinds
+    switch = kinds.index('off')
+    assert set(kinds[:switch]) == {'damping'} and set(kinds[switch:]) == {'off'}
+    assert 9 <= switch <= 11 and len(kinds) - switch >= 5
 
 
 def test_stale_joint_states_go_safe_with_zero_torque(harness):
