@@ -111,11 +111,11 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
     from hexapod_bringup.run_sim import run_graph_profile
     from hexapod_bringup.scenario import Segment, segment_speeds
 
-    profile = (Segment('forward', 6.0, vx=0.1), Segment('turn', 5.0, wz=0.3))
+    # Real time, as make sim runs it (lockstep has its own test of the control rate).
+    profile = (Segment('forward', 6.0, vx=0.15), Segment('turn', 5.0, wz=0.3))
     graph = load_graph('sim_policy')
-    nodes = {'sim_bridge': {'mode': 'lockstep', 'lockstep_timeout': 2.0}}
-    rec, reason = run_graph_profile(graph, profile, node_overrides=nodes,
-                                    overrides={'use_sim_time': True}, log_dir=tmp_path,
+    nodes: dict = {}
+    rec, reason = run_graph_profile(graph, profile, node_overrides=nodes, log_dir=tmp_path,
                                     wall_limit_s=120.0)
     assert reason is None, reason
     reference = run_reference(graph, profile, node_overrides=nodes)

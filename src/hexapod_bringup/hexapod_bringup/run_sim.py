@@ -27,6 +27,7 @@ from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
 
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
@@ -47,7 +48,12 @@ def shipped_policy() -> pathlib.Path | None:
 
 
 class ScenarioNode(Node):
-    """Publishes the profile's command in sim time and records the ground truth."""
+    """Publishes the profile's command in sim time and records the ground truth.
+
+    The profile's clock starts ``settle_s`` after the first odometry that follows the
+    controller's first command: a controller that is still loading (an ONNX policy takes
+    a while on a busy machine) must not lose the first segment to the bridge's hold.
+    """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None) -> None:
@@ -58,11 +64,15 @@ class ScenarioNode(Node):
         self.rec = Recording()
         self.t0: float | None = None
         self.sim_now = 0.0
+        self.controller_seen = False
         self.cmd_pub = self.create_publisher(
             Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.push_pub = self.create_publisher(
             Vector3, 'sim/push', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(Odometry, 'sim/odom', self._on_odom, qos_profile_sensor_data)
+        command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        for topic in ('joint_effort_cmd', 'joint_position_cmd'):
+            self.create_subscription(JointState, topic, self._on_controller_command, command_qos)
         self.create_timer(0.05, self._publish_cmd)
 
     @property
@@ -84,14 +94,19 @@ class ScenarioNode(Node):
         msg.x, msg.y = float(dvx), float(dvy)
         self.push_pub.publish(msg)
 
+    def _on_controller_command(self, msg: JointState) -> None:
+        self.controller_seen = True
+
     def _on_odom(self, msg: Odometry) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self.t0 is None:
+        if self.t0 is None and self.controller_seen:
             self.t0 = stamp + self.settle_s
         self.sim_now = stamp
         # Also once per sim step: faster than real time (lockstep) a wall-clock rate alone
         # would let the controllers' 0.5 s (sim time) cmd_vel timeout fire between messages.
         self._publish_cmd()
+        if self.t0 is None:
+            return
         t = stamp - self.t0
         if t < 0.0 or self.done():
             return

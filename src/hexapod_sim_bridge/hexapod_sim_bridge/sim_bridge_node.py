@@ -17,6 +17,7 @@ realtime without it they are the node's (wall) clock and no ``/clock`` is publis
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from collections import Counter
@@ -32,9 +33,10 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
@@ -78,6 +80,9 @@ class Param:
     default: object
     description: str
 
+
+#: Longest wait of the main loop before it looks at the stop flag again (s).
+SPIN_TIMEOUT_S = 0.1
 
 #: Every parameter of the node, declared once; config/sim_bridge.yaml ships these values.
 PARAMETERS: tuple[Param, ...] = (
@@ -456,15 +461,23 @@ def main(args: list[str] | None = None) -> int:
     if _wants_help(argv):
         print(USAGE)
         return 0
-    rclpy.init(args=argv)
+    # rclpy's own SIGINT handler shuts the context down under a running callback, whose
+    # next publish then raises: stop on a flag, between callbacks, instead.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
     try:
         node = SimBridgeNode()
     except (ValueError, ModelLoadError, VideoUnavailableError, ParameterException) as err:
         rclpy.logging.get_logger('sim_bridge').fatal(f'cannot start: {err}')
         rclpy.try_shutdown()
         return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
