@@ -70,7 +70,9 @@ class ScenarioNode(Node):
         self.push_pub = self.create_publisher(
             Vector3, 'sim/push', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(Odometry, 'sim/odom', self._on_odom, qos_profile_sensor_data)
-        command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        # Best effort: a listener that only needs to see one command must never make the
+        # controller's reliable writer wait for its acknowledgements.
+        command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         for topic in ('joint_effort_cmd', 'joint_position_cmd'):
             self.create_subscription(JointState, topic, self._on_controller_command, command_qos)
         self.create_timer(0.05, self._publish_cmd)
