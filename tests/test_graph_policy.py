@@ -31,8 +31,11 @@ def test_policy_drives_the_sim_at_the_control_rate_with_clipped_torques(tmp_path
     # One command per 20 ms of sim time (50 Hz in the graph's own clock), never two for one
     # sample. The probe's depth-1 reliable subscription may miss one on a loaded machine,
     # which shows as a 40 ms gap; the bridge itself answers each.
+    # (In the full suite the probe shares its process with 700 other tests: 12 % missed
+    # was seen once. A miss is a whole multiple of the period, never a shorter gap.)
     assert gaps.min() >= 0.02 - 1e-6, gaps
-    assert np.mean(np.isclose(gaps, 0.02, atol=1e-6)) >= 0.9, gaps
+    assert np.allclose(gaps / 0.02, np.round(gaps / 0.02), atol=1e-4), gaps
+    assert np.mean(np.isclose(gaps, 0.02, atol=1e-6)) >= 0.75, gaps
     efforts = np.array([e for _, e in probe.efforts])
     assert efforts.shape[1] == 18
     assert np.abs(efforts).max() <= SERVO_STALL_TORQUE + 1e-9
