@@ -47,11 +47,6 @@ class PolicyController:
         self._running = False
 
     @property
-    def running(self) -> bool:
-        """True between the first step after a :meth:`restart` and the next restart."""
-        return self._running
-
-    @property
     def tau(self) -> np.ndarray:
         """The torque of the last successful :meth:`step` (N m, JOINT_NAMES order)."""
         return self.runner.tau
