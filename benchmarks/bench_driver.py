@@ -12,6 +12,10 @@ Current, then a ``joint_states`` message built and published with rclpy.
 * ``publish_ms``: building and publishing the JointState, p50/p99.
 * ``max_rate_hz``: cycles per second with no sleep; ``rate_at_50hz``: the rate and
   overruns of the node's absolute-schedule loop at 50 Hz.
+* ``node_process``: the installed ``driver_node`` as a process (as ``ros2 run`` starts it)
+  with a 50 Hz command stream: its CPU use (share of one core) and the ``joint_states``
+  rate a listener gets. A busy executor thread starves the I/O thread of the GIL, so
+  this is the figure to watch when the node's executor or threads change.
 * micro-benchmarks of the protocol layer, and the computed bus-time budget of the
   README for 1-4 Mbit/s (wire bytes x 10 bit / baud, return delay 0).
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 import logging
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import tempfile
@@ -94,6 +99,66 @@ def micro() -> dict[str, dict[str, float]]:
         for key, dt in zip(timings, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
             timings[key].append(dt)
     return {k: _pct(v) for k, v in timings.items()}
+
+
+def _process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (Linux /proc)."""
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def node_process(workdir: pathlib.Path, window_s: float = 8.0) -> dict[str, float]:
+    """CPU share and joint_states rate of the installed driver_node under a command stream."""
+    import rclpy
+    from ament_index_python.packages import get_package_prefix
+    from hexapod_description.constants import JOINT_NAMES
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    emulator, port = _start_emulator(workdir)
+    exe = pathlib.Path(get_package_prefix('hexapod_driver')) / 'lib' / 'hexapod_driver'
+    namespace = f'/bench_driver_{os.getpid()}'
+    driver = subprocess.Popen([str(exe / 'driver_node'), '--ros-args', '-r', f'__ns:={namespace}',
+                               '-p', f'port:={port}', '-p', 'latency_timer_ms:=8.0'],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_driver_probe', namespace=namespace, context=context)
+    stamps: list[float] = []
+    node.create_subscription(JointState, 'joint_states',
+                             lambda _: stamps.append(time.monotonic()), qos_profile_sensor_data)
+    pub = node.create_publisher(JointState, 'joint_effort_cmd',
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    command = JointState(name=list(JOINT_NAMES), effort=[0.1] * 18)
+    node.create_timer(0.02, lambda: pub.publish(command))
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(stamps) < 100 and time.monotonic() < deadline:  # started, streaming
+            executor.spin_once(timeout_sec=0.05)
+        if len(stamps) < 100:
+            raise RuntimeError('driver_node published no joint_states')
+        cpu0, t0, n0 = _process_cpu_s(driver.pid), time.monotonic(), len(stamps)
+        while time.monotonic() - t0 < window_s:
+            executor.spin_once(timeout_sec=0.05)
+        cpu1, t1 = _process_cpu_s(driver.pid), time.monotonic()
+        gaps = np.diff(np.asarray(stamps[n0:]))
+        return {'cpu_share_of_one_core': round((cpu1 - cpu0) / (t1 - t0), 3),
+                'joint_states_hz': round((len(stamps) - n0) / (t1 - t0), 2),
+                'joint_states_max_gap_ms': round(float(gaps.max()) * 1000.0, 1)
+                if gaps.size else None}
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        for proc in (driver, emulator):
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 def main(out_dir: pathlib.Path) -> dict:
@@ -173,6 +238,7 @@ def main(out_dir: pathlib.Path) -> dict:
             rclpy.shutdown(context=context)
             emulator.terminate()
             emulator.wait(timeout=10)
+        figures['node_process'] = node_process(pathlib.Path(tmp))
     LOG.info('%-28s %10s %10s', 'driver (18 servos, pty)', 'p50 ms', 'p99 ms')
     for key in ('cycle_cpu_ms', 'cycle_wall_ms', 'publish_ms'):
         LOG.info('%-28s %10.3f %10.3f', key, figures[key]['p50'], figures[key]['p99'])
@@ -180,6 +246,10 @@ def main(out_dir: pathlib.Path) -> dict:
         LOG.info('%-28s %10.4f %10.4f', key, value['p50'], value['p99'])
     LOG.info('max loop rate %.0f Hz; at 50 Hz: %.2f Hz, %d overruns', figures['max_rate_hz'],
              figures['rate_at_50hz']['hz'], figures['rate_at_50hz']['overruns'])
+    LOG.info('driver_node process: %.0f %% of a core, joint_states %.1f Hz (max gap %s ms)',
+             100.0 * figures['node_process']['cpu_share_of_one_core'],
+             figures['node_process']['joint_states_hz'],
+             figures['node_process']['joint_states_max_gap_ms'])
     for baud, row in figures['bus_budget'].items():
         LOG.info('bus budget %s: fast %.3f ms, sync %.3f ms', baud, row['fast_cycle_ms'],
                  row['sync_cycle_ms'])

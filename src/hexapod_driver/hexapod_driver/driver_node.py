@@ -28,8 +28,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hexapod_description.constants import JOINT_NAMES
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
@@ -152,22 +151,19 @@ class DriverNode(LifecycleNode):
         self._command_sub = None
         self._port = ''
         self._diag_seen: dict[str, int] = {}  # counters at the previous diagnostics
-        self._cmd_group = MutuallyExclusiveCallbackGroup()
-        srv_group = MutuallyExclusiveCallbackGroup()
         self._joint_pub = self.create_publisher(JointState, 'joint_states',
                                                 qos_profile_sensor_data)
         self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_service(SetBool, '~/torque', self._on_torque, callback_group=srv_group)
-        self.create_service(Trigger, '~/reboot', self._on_reboot, callback_group=srv_group)
+        self.create_service(SetBool, '~/torque', self._on_torque)
+        self.create_service(Trigger, '~/reboot', self._on_reboot)
         try:
             period = min(10.0, max(0.1, self._param('diagnostics_period_s')))
         except SettingsError as exc:
             self.get_logger().error(f'{exc}; using 1 s')
             period = 1.0
-        self._diag_timer = self.create_timer(period, self._publish_diagnostics,
-                                             callback_group=MutuallyExclusiveCallbackGroup())
-        # the I/O thread reports a lost port through this (handled on the executor,
-        # in the default group, so it never races a lifecycle service call)
+        self._diag_timer = self.create_timer(period, self._publish_diagnostics)
+        # the I/O thread reports a lost port through this (handled on the executor, so it
+        # never races a lifecycle service call)
         self._port_lost_guard = self.create_guard_condition(self._on_port_lost)
 
     # --- parameters -------------------------------------------------------------------
@@ -230,8 +226,7 @@ class DriverNode(LifecycleNode):
         topic = core.mode.command_topic
         self._command_sub = self.create_subscription(
             JointState, topic, self._on_command,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
-            callback_group=self._cmd_group)
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self._error = ''
         self._lifecycle = 'inactive'
         return TransitionCallbackReturn.SUCCESS
@@ -479,7 +474,11 @@ def main(args: Sequence[str] | None = None) -> None:
     _usage().parse_args(remove_ros_args(argv)[1:])  # --help exits here, before ROS
     rclpy.init(args=argv)
     node = DriverNode()
-    executor = MultiThreadedExecutor(num_threads=3)
+    # One executor thread: the callbacks are short (a service waits at most one I/O cycle
+    # for the bus lock), and rclpy's MultiThreadedExecutor re-yields queued callbacks in
+    # a busy loop that holds the GIL (ros2/rclpy#1452), which starved the I/O thread:
+    # 84 % of a core and joint_states at 22 Hz instead of 50 (benchmarks/bench_driver.py).
+    executor = SingleThreadedExecutor()
     try:
         if node.autostart:
             if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:

@@ -159,13 +159,14 @@ def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:
 
         def rejected() -> bool:
             # depth 1: the 50 Hz good stream may replace a bad message before it is
-            # taken, so offer it again (sparingly: the good stream must stay fresh)
+            # taken, so offer it again (sparingly: the good stream must stay fresh); a
+            # copy of the previous bad message may still be in flight: wait for this one's
             rig.probe.publish(names, values)
             time.sleep(0.1)
-            return int(rig.bus()['rejected_commands']) > before
+            bus = rig.bus()
+            return int(bus['rejected_commands']) > before and reason in bus['last_rejection']
 
         rig.wait(rejected, f'rejection of a command with {reason}')
-        assert reason in rig.bus()['last_rejection']
         assert np.all(np.abs(rig.goal_currents() - expected_current(good)) <= 1.0)
     assert rig.bus()['state'] == 'active'
 
