@@ -89,6 +89,25 @@ def test_nan_policy_goes_safe_and_publishes_no_nan(tmp_path) -> None:
     assert all(np.isfinite(e).all() for _, e in probe.efforts)
 
 
+@pytest.mark.slow
+def test_a_run_records_why_the_controller_went_safe(tmp_path) -> None:
+    """make sim and make stairs report the controller's safety-state changes, so a robot
+    that stood still or sank says why (here: a policy that answers NaN)."""
+    from hexapod_bringup.graph import load_graph
+    from hexapod_bringup.run_sim import run_graph_profile
+    from hexapod_bringup.scenario import Segment, compute_report
+
+    model = save_model(nan_model(), tmp_path / 'nan.onnx')
+    rec, reason = run_graph_profile(load_graph('sim_policy'), (Segment('forward', 1.0, vx=0.1),),
+                                    node_overrides=overrides(model, 'lockstep'),
+                                    overrides={'use_sim_time': True}, log_dir=tmp_path,
+                                    wall_limit_s=60.0)
+    assert reason is None, reason
+    events = compute_report(rec)['controller_events']
+    assert events and events[-1]['state'] == 'safe', events
+    assert 'policy_node' in events[-1]['node'] and 'non-finite' in events[-1]['reason'], events
+
+
 def test_wrong_onnx_stops_the_graph_with_the_mismatch_named(tmp_path) -> None:
     bad = with_metadata(linear_model(np.zeros((18, 65))),
                         overrides={'hexapod.obs_layout_version': '"hexapod-obs-v0"'})
@@ -124,5 +143,5 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
     reference = run_reference(graph, profile, node_overrides=nodes)
     for ros, ref in zip(segment_speeds(rec, profile), segment_speeds(reference, profile)):
         np.testing.assert_allclose(ros['measured'], ref['measured'], atol=0.015,
-                                   err_msg=ros['segment'])
+                                   err_msg=f"{ros['segment']}; controller states {rec.events}")
     assert segment_speeds(rec, profile)[0]['measured'][0] > 0.03  # it does walk

@@ -16,4 +16,7 @@ nodes:
     # robot (robot.yaml) it waits for an explicit ~/enable.
     # Step on joint_states (the bridge publishes imu/data just before it): the policy
     # sees the state its torque starts from, as in training, in realtime and lockstep.
-    overrides: {autostart: true, loop_trigger: joint_states}
+    # A sensor gap of 5 periods (100 ms) before safe, not the robot's 3: a Python bridge
+    # stepping MuJoCo in real time on a busy 2-core machine misses 60 ms now and then,
+    # and a safe robot lies down for the rest of the run (robot.yaml keeps 3).
+    overrides: {autostart: true, loop_trigger: joint_states, stale_periods: 5.0}

@@ -23,6 +23,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -53,6 +54,8 @@ class ScenarioNode(Node):
     The profile's clock starts ``settle_s`` after the first odometry that follows the
     controller's first command: a controller that is still loading (an ONNX policy takes
     a while on a busy machine) must not lose the first segment to the bridge's hold.
+    Safety-state changes on ``diagnostics`` (a status with a ``state`` value, as
+    policy_node's) go to ``rec.events``, so a run that stood still says why.
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
@@ -76,6 +79,8 @@ class ScenarioNode(Node):
         for topic in ('joint_effort_cmd', 'joint_position_cmd'):
             self.create_subscription(JointState, topic, self._on_controller_command, command_qos)
         self.create_timer(0.05, self._publish_cmd)
+        self._states: dict[str, str] = {}
+        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, 50)
 
     @property
     def elapsed(self) -> float:
@@ -95,6 +100,19 @@ class ScenarioNode(Node):
         msg = Vector3()
         msg.x, msg.y = float(dvx), float(dvy)
         self.push_pub.publish(msg)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            state = values.get('state')
+            if state is None or self._states.get(status.name) == state:
+                continue
+            self._states[status.name] = state
+            event = {'t': round(self.elapsed, 3), 'node': status.name, 'state': state,
+                     'reason': values.get('last_transition_reason', status.message)}
+            self.rec.events.append(event)
+            LOG.info('%s -> %s at t=%.2f s: %s', status.name, state, event['t'],
+                     event['reason'])
 
     def _on_controller_command(self, msg: JointState) -> None:
         self.controller_seen = True

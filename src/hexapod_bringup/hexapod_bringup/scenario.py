@@ -64,6 +64,9 @@ class Recording:
     #: body-frame linear velocity (x, y), yaw rate, roll rate, pitch rate
     vel: list[tuple[float, float, float, float, float]] = dataclasses.field(default_factory=list)
     up_z: list[float] = dataclasses.field(default_factory=list)  #: body z axis . world z
+    #: controllers' safety-state changes seen on ``diagnostics``: t (profile clock, negative
+    #: while settling), node, state, reason; empty where nothing reports (no-ROS runs)
+    events: list[dict] = dataclasses.field(default_factory=list)
 
     def append(self, t: float, cmd: Sequence[float], pos: Sequence[float],
                vel: Sequence[float], up_z: float) -> None:
@@ -131,6 +134,7 @@ def compute_report(rec: Recording, *, smooth_s: float = GAIT_CYCLE_S, fall_heigh
         'torso_osc': math.hypot(roll_rms, pitch_rms),
         'min_torso_height_m': float(height.min()),
         'mean_forward_speed': float((pos[-1, 0] - pos[0, 0]) / max(t[-1] - t[0], 1e-9)),
+        'controller_events': list(rec.events),
     }
     return report
 

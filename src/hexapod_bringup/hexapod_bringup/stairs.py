@@ -79,7 +79,7 @@ def run_metrics(rec: Recording, course: str | None) -> dict:
     return {'success': bool(reached and not report['fell']), 'fell': report['fell'],
             'rms_roll_rate': report['rms_roll_rate'], 'rms_pitch_rate': report['rms_pitch_rate'],
             'torso_osc': report['torso_osc'], 'mean_forward_speed': report['mean_forward_speed'],
-            'sim_time_s': report['sim_time_s']}
+            'sim_time_s': report['sim_time_s'], 'controller_events': report['controller_events']}
 
 
 def aggregate(runs: list[dict]) -> dict:
