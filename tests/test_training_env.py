@@ -117,3 +117,35 @@ def test_the_env_counts_its_physics_time_for_the_in_run_ceiling() -> None:
     for _ in range(5):
         env.step(np.zeros((SMALL.num_envs, NUM_JOINTS)))
     assert env.physics_s > before
+
+
+def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() -> None:
+    """Stair tiles are box geoms, as the evaluation courses are (a heightfield riser is a
+    5 cm ramp); the elevation grid that the height reward reads agrees with them."""
+    from training.terrain import MAX_STAIR_RISE, STAIR_LANDING, STAIR_TREAD, build_terrain
+
+    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2))
+    model = terrain.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    center = terrain.tile_center(np.array([1]), np.array([1]))[0]  # hardest level, stairs
+
+    def ray_height(x: float) -> tuple[float, str]:
+        geom = np.array([-1], dtype=np.int32)
+        dist = mujoco.mj_ray(model, data, np.array([center[0] + x, center[1] + 0.1, 2.0]),
+                             np.array([0.0, 0.0, -1.0]), np.array([1, 0, 0, 0, 0, 0], np.uint8),
+                             1, -1, geom)
+        return 2.0 - dist, mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(geom[0]))
+
+    riser = STAIR_LANDING + STAIR_TREAD  # between step 1 and step 2
+    below, name_below = ray_height(riser - 0.005)
+    above, name_above = ray_height(riser + 0.005)
+    assert name_below.startswith('stairs_') and name_above.startswith('stairs_')
+    # a full rise within 1 cm of x: vertical, not a ramp
+    assert below == pytest.approx(MAX_STAIR_RISE, abs=1e-6)
+    assert above == pytest.approx(2 * MAX_STAIR_RISE, abs=1e-6)
+    for x in (0.0, 0.3, 0.74, 1.3, 2.14, 3.02):  # mid-tread: the logged height is the box's
+        expected = terrain.ground_height(center[None] + np.array([[x, 0.1]]))[0]
+        assert ray_height(x)[0] == pytest.approx(expected, abs=1e-6), x
+    # the landing is the flat heightfield at z = 0
+    assert ray_height(0.0) == (pytest.approx(0.0, abs=1e-6), 'terrain')

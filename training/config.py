@@ -148,6 +148,10 @@ STAGE1_REWARDS: Mapping[str, float] = {
 STAGE2_REWARDS: Mapping[str, float] = {
     **{k: v for k, v in STAGE1_REWARDS.items() if not k.endswith('_imitation')},
     'lin_vel_tracking': 2.0}
+#: Stage 2's linear-velocity kernel width (stage 1: 0.02), a deviation: exp(-e^2 / 0.02)
+#: scores a 0.04 m/s shortfall 0.92, and the v3 policy walked 0.1 m/s commands at 0.06;
+#: 0.008 scores it 0.82 (training/README.md).
+STAGE2_LIN_VEL_SIGMA = 0.008
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,6 +263,7 @@ def default_config(smoke: bool = False) -> TrainConfig:
     return TrainConfig(stages=(
         StageConfig('stage1', stage1_env, RewardConfig(weights=dict(STAGE1_REWARDS)),
                     stage1_ppo),
-        StageConfig('stage2', stage2_env, RewardConfig(weights=dict(STAGE2_REWARDS)),
+        StageConfig('stage2', stage2_env, RewardConfig(weights=dict(STAGE2_REWARDS),
+                                                       lin_vel_sigma=STAGE2_LIN_VEL_SIGMA),
                     stage2_ppo, init_from='stage1'),
     ), run_dir='runs/smoke' if smoke else 'runs/train')

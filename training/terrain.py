@@ -1,11 +1,16 @@
 """Training terrains: flat, or a grid of rough (and stair) tiles of rising difficulty.
 
-A curriculum terrain is one heightfield of ``levels x columns`` square tiles. Row ``l``
-holds difficulty level ``l``: bumps whose peak-to-valley height grows linearly over
-``TerrainConfig.rough_height``, and, for ``kind='mixed'``, every other column pyramid
-stairs whose rise grows the same way. Every tile is flat at z = 0 around its centre,
-where its robots spawn. ``ground_height`` looks heights up in numpy (bilinear), so the
-reward's height term costs no ray casts.
+A curriculum terrain is a grid of ``levels x columns`` square tiles. Row ``l`` holds
+difficulty level ``l``: bumps whose peak-to-valley height grows linearly over
+``TerrainConfig.rough_height`` (one heightfield), and, for ``kind='mixed'``, every other
+column pyramid stairs whose rise grows the same way. Every tile is flat at z = 0 around
+its centre, where its robots spawn, so walking out of a stair tile climbs.
+
+The stairs are box geoms with vertical risers, as in the evaluation courses: on the
+heightfield (5 cm per sample) a riser was a 5 cm ramp that a foot slid up, and the first
+policy trained on it stalled at the first real riser of ``scene_stairs_up.xml``. The
+``elevation`` grid still holds the stairs' heights, so ``ground_height`` (numpy,
+bilinear) serves the reward's height term without ray casts.
 """
 
 from __future__ import annotations
@@ -27,6 +32,10 @@ COLUMNS = 4
 #: Stair tread (m) and the largest rise (m) of the hardest stair level.
 STAIR_TREAD = 0.28
 MAX_STAIR_RISE = 0.06
+#: Half-side of the flat square at a stair tile's centre (m).
+STAIR_LANDING = 0.6
+#: Steps of a stair tile from its landing to its edge (the last one reaches the edge).
+STAIR_STEPS = int((TILE_SIZE / 2 - STAIR_LANDING) // STAIR_TREAD)
 
 
 @dataclasses.dataclass
@@ -43,9 +52,7 @@ class Terrain:
         """World (x, y) of the centres of tiles (N, 2)."""
         if self.elevation is None:
             return np.zeros((np.size(level), 2))
-        x = (np.asarray(column) + 0.5 - self.columns / 2) * TILE_SIZE
-        y = (np.asarray(level) + 0.5 - self.levels / 2) * TILE_SIZE
-        return np.stack([x, y], axis=-1)
+        return _tile_center(self.levels, self.columns, level, column)
 
     def ground_height(self, xy: np.ndarray) -> np.ndarray:
         """Ground height (N,) under world points (N, 2), bilinear; 0 on flat ground."""
@@ -61,18 +68,49 @@ class Terrain:
                 + (e[i + 1, j] * (1 - tx) + e[i + 1, j + 1] * tx) * ty)
 
 
+def _tile_center(levels: int, columns: int, level, column) -> np.ndarray:
+    x = (np.asarray(column) + 0.5 - columns / 2) * TILE_SIZE
+    y = (np.asarray(level) + 0.5 - levels / 2) * TILE_SIZE
+    return np.stack([x, y], axis=-1)
+
+
 def _stairs(n: int, rise: float) -> np.ndarray:
-    """(n, n) pyramid stairs rising outward from a flat centre, square rings."""
+    """(n, n) heights of pyramid stairs rising outward from a flat centre, square rings."""
     coord = (np.arange(n) - (n - 1) / 2) * RESOLUTION
     ring = np.maximum(np.abs(coord)[:, None], np.abs(coord)[None, :])
-    steps = np.floor(np.maximum(ring - 0.6, 0.0) / STAIR_TREAD + (ring > 0.6))
-    return steps * rise
+    steps = np.ceil(np.maximum(ring - STAIR_LANDING, 0.0) / STAIR_TREAD)
+    return np.minimum(steps, STAIR_STEPS) * rise
+
+
+def stair_boxes(center: np.ndarray, rise: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(half sizes, centre) of the boxes of one stair tile: per step a square frame of
+    four boxes standing on z = 0, its top at ``step x rise``; the last step reaches the
+    tile's edge. The heights match :func:`_stairs`."""
+    boxes = []
+    for k in range(1, STAIR_STEPS + 1):
+        inner = STAIR_LANDING + (k - 1) * STAIR_TREAD
+        outer = TILE_SIZE / 2 if k == STAIR_STEPS else inner + STAIR_TREAD
+        half_w, mid, half_z = (outer - inner) / 2, (inner + outer) / 2, k * rise / 2
+        for sign in (-1.0, 1.0):
+            boxes.append((np.array([outer, half_w, half_z]),
+                          np.array([center[0], center[1] + sign * mid, half_z])))
+            boxes.append((np.array([half_w, inner, half_z]),
+                          np.array([center[0] + sign * mid, center[1], half_z])))
+    return boxes
+
+
+def _is_stairs(column: int, config: TerrainConfig) -> bool:
+    return config.kind == 'mixed' and column % 2 == 1
+
+
+def _stair_rise(level: int, levels: int) -> float:
+    return level / max(levels - 1, 1) * MAX_STAIR_RISE
 
 
 def _tile(level: int, levels: int, column: int, config: TerrainConfig, n: int) -> np.ndarray:
+    if _is_stairs(column, config):
+        return _stairs(n, _stair_rise(level, levels))
     frac = level / max(levels - 1, 1)
-    if config.kind == 'mixed' and column % 2 == 1:
-        return _stairs(n, frac * MAX_STAIR_RISE)
     low, high = config.rough_height
     height = low + frac * (high - low)
     half = TILE_SIZE / 2
@@ -91,7 +129,12 @@ def build_terrain(config: TerrainConfig) -> Terrain:
     rows = [np.concatenate([_tile(lv, levels, c, config, n) for c in range(COLUMNS)], axis=1)
             for lv in range(levels)]
     elevation = np.concatenate(rows, axis=0)
-    low, high = float(elevation.min()), float(elevation.max())
+    # The heightfield is flat (0) under the stair tiles; their boxes stand on it.
+    ground = elevation.copy()
+    for c in range(COLUMNS):
+        if _is_stairs(c, config):
+            ground[:, c * n:(c + 1) * n] = 0.0
+    low, high = float(ground.min()), float(ground.max())
     span = max(high - low, 1e-6)
     spec = mujoco.MjSpec.from_file(str(mjcf_path('rough')))
     hfield = spec.hfield(HFIELD_NAME)
@@ -100,7 +143,15 @@ def build_terrain(config: TerrainConfig) -> Terrain:
     hfield.nrow, hfield.ncol = nrow, ncol
     half_x, half_y = (ncol - 1) * RESOLUTION / 2, (nrow - 1) * RESOLUTION / 2
     hfield.size = [half_x, half_y, span, 0.1]
-    hfield.userdata = ((elevation - low) / span).astype(np.float32).ravel()
+    hfield.userdata = ((ground - low) / span).astype(np.float32).ravel()
     geom.pos = [0.0, 0.0, low]
-    model = spec.compile()
-    return Terrain(model, levels, COLUMNS, elevation, np.array([-half_x, -half_y]))
+    for level in range(levels):
+        rise = _stair_rise(level, levels)
+        for c in range(COLUMNS):
+            if not _is_stairs(c, config) or rise <= 0.0:
+                continue
+            center = _tile_center(levels, COLUMNS, level, c)
+            for k, (size, pos) in enumerate(stair_boxes(center, rise)):
+                spec.worldbody.add_geom(default=geom.classname, name=f'stairs_{level}_{c}_{k}',
+                                        type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos)
+    return Terrain(spec.compile(), levels, COLUMNS, elevation, np.array([-half_x, -half_y]))
