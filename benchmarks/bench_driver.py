@@ -25,13 +25,14 @@ from __future__ import annotations
 import logging
 import os
 import pathlib
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+
+import processes
 
 LOG = logging.getLogger('bench.driver')
 N_CYCLES = 600
@@ -153,12 +154,7 @@ def node_process(workdir: pathlib.Path, window_s: float = 8.0) -> dict[str, floa
         node.destroy_node()
         rclpy.shutdown(context=context)
         for proc in (driver, emulator):
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            processes.stop(proc)
 
 
 def main(out_dir: pathlib.Path) -> dict:

@@ -16,11 +16,12 @@ from __future__ import annotations
 import logging
 import os
 import pathlib
-import signal
 import subprocess
 import time
 
 import numpy as np
+
+import processes
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '14')
@@ -125,11 +126,7 @@ def _bench_lockstep() -> dict:
             'lockstep_timeouts': timeouts - timeouts0 if timeouts >= 0 else -1,
         }
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        processes.stop(proc, timeout_s=20.0)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

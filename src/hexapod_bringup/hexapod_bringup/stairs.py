@@ -51,8 +51,10 @@ SEED_RANGES = {
 }
 #: Success: the torso centre this far past the last stair edge (body half-length + margin).
 GOAL_PAST_LAST_EDGE = 0.25
-#: Push recovery: lateral velocity kicks (m/s) while walking at 0.1 m/s on flat ground.
-PUSH_IMPULSES = (0.25, 0.5, 0.75, 1.0, 1.5)
+#: Push recovery: lateral velocity kicks (m/s) of the torso while walking at 0.1 m/s on
+#: flat ground. Up to 1.5 m/s both controllers survived every kick (2026-12-13), so the
+#: range reaches on to where a tripod is knocked over.
+PUSH_IMPULSES = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
 PUSH_AT_S, PUSH_WATCH_S = 3.0, 4.0
 
 
