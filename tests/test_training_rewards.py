@@ -17,6 +17,7 @@ def state(**overrides) -> RewardState:
         gravity=np.array([[0.0, 0.0, -1.0]]), height=np.array([0.135]),
         command=np.zeros((n, 3)), foot_pos=np.zeros((n, 6, 3)),
         foot_vel_world=np.zeros((n, 6, 3)), foot_contact=np.zeros((n, 6), dtype=bool),
+        foot_clearance=np.zeros((n, 6)),
         leg_collision=np.zeros(n, dtype=bool), action=np.zeros((n, 18)),
         last_action=np.zeros((n, 18)), last_last_action=np.zeros((n, 18)),
         torque=np.zeros((n, 18)), qvel=np.zeros((n, 18)), qacc=np.zeros((n, 18)),
@@ -76,7 +77,8 @@ def test_regularisers() -> None:
 
 
 def test_weights_signs_and_dt_scaling() -> None:
-    assert set(STAGE1_REWARDS) == set(TERMS)
+    # every term is weighted in one stage or the other (foot clearance only in stage 2)
+    assert set(STAGE1_REWARDS) | set(STAGE2_REWARDS) == set(TERMS)
     assert not any(k.endswith('_imitation') for k in STAGE2_REWARDS)
     assert STAGE1_REWARDS['torque'] < 0 < STAGE1_REWARDS['lin_vel_tracking']
     s = state(torque=np.full((1, 18), 1.0))
@@ -92,3 +94,16 @@ def test_decap_schedule() -> None:
     assert decap_decay(100, 0.99, 100) == pytest.approx(0.99)
     # DESIGN.md §5: the prior falls to 1 % near t = 45,800 policy steps.
     assert decap_decay(45_800, 0.99, 100) == pytest.approx(0.01, rel=0.02)
+
+
+def test_foot_clearance_penalises_moving_feet_below_the_target_only() -> None:
+    feet_v = np.zeros((1, 6, 3))
+    feet_v[0, 0] = [0.3, 0.4, 0.0]  # 0.5 m/s at 2 cm: 0.5 x (0.05 - 0.02)
+    feet_v[0, 1] = [0.0, 0.0, 0.8]  # lifting straight up: no horizontal travel, no cost
+    feet_v[0, 2] = [0.4, 0.0, 0.0]  # above the target: no cost
+    feet_v[0, 3] = [0.0, 0.0, 0.0]  # standing on the ground: no cost
+    clearance = np.array([[0.02, 0.0, 0.07, 0.0, 0.0, 0.0]])
+    s = state(foot_vel_world=feet_v, foot_clearance=clearance)
+    assert CFG.clearance_target == 0.05
+    assert term('foot_clearance', s) == pytest.approx(0.5 * 0.03)
+    assert STAGE2_REWARDS['foot_clearance'] < 0.0 and 'foot_clearance' not in STAGE1_REWARDS

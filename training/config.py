@@ -147,7 +147,7 @@ STAGE1_REWARDS: Mapping[str, float] = {
 #: of the command (lateral at a quarter of it); see training/README.md.
 STAGE2_REWARDS: Mapping[str, float] = {
     **{k: v for k, v in STAGE1_REWARDS.items() if not k.endswith('_imitation')},
-    'lin_vel_tracking': 2.0}
+    'lin_vel_tracking': 2.0, 'foot_clearance': -10.0}
 #: Stage 2's linear-velocity kernel width (stage 1: 0.02), a deviation: exp(-e^2 / 0.02)
 #: scores a 0.04 m/s shortfall 0.92, and the v3 policy walked 0.1 m/s commands at 0.06;
 #: 0.008 scores it 0.82 (training/README.md).
@@ -171,6 +171,8 @@ class RewardConfig:
     """``exp(-(z - z_imit)^2 / sigma)``; with z in m this is a wide kernel, as in the paper."""
     position_sigma: float = 0.025
     """``exp(-sum |p_foot - p_imit|^2 / sigma)`` over the six feet (body frame, m^2)."""
+    clearance_target: float = 0.05
+    """Height (m) under which a moving foot is penalised by ``foot_clearance``."""
     scale_by_dt: bool = True
     """Multiply every term by the control period, as legged_gym and Playground do, so
     returns do not depend on the control rate."""

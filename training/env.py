@@ -92,6 +92,8 @@ class HexapodBatchEnv:
             'dof_frictionloss', 'dof_armature', 'dof_damping', 'geom_friction',
             'geom_solref', 'body_mass', 'body_ipos')}
         self._dr = {name: b.expand(name) for name in self._nominal}
+        #: foot sites sit at the sphere centres: clearance is measured from the bottom
+        self._foot_radius = model.geom_size[self.ids.foot_geom, 0]
         self._touch_adr = np.array([model.sensor_adr[mujoco.mj_name2id(
             model, mujoco.mjtObj.mjOBJ_SENSOR, f'{leg}_foot_touch')]
             for leg in LEG_NAMES])
@@ -324,6 +326,8 @@ class HexapodBatchEnv:
         foot_vel = (feet_world - self.last_foot_world) / self.dt
         self.last_foot_world[:] = feet_world
         contact = self.sensordata[:, self._touch_adr] > 1e-3
+        ground = self.terrain.ground_height(feet_world[:, :, :2].reshape(-1, 2))
+        clearance = feet_world[:, :, 2] - ground.reshape(-1, 6) - self._foot_radius
         link_force = np.abs(self.cfrc_ext[:, self._link_bodies, 3:]).sum(axis=(1, 2))
         torso_force = np.abs(self.cfrc_ext[:, self.ids.torso_body, 3:]).sum(axis=1)
         applied = tau * self.strength  # the DecAP prior is a training aid, not penalised
@@ -333,8 +337,9 @@ class HexapodBatchEnv:
         state = RewardState(
             lin_vel=lin_body, ang_vel=ang_body, gravity=gravity, height=height,
             command=self.command, foot_pos=foot_body, foot_vel_world=foot_vel,
-            foot_contact=contact, leg_collision=link_force > 1e-3, action=self.action,
-            last_action=self.last_action, last_last_action=self.last_last_action,
+            foot_contact=contact, foot_clearance=clearance, leg_collision=link_force > 1e-3,
+            action=self.action, last_action=self.last_action,
+            last_last_action=self.last_last_action,
             torque=applied, qvel=qd, qacc=qacc, ref_foot_pos=ref.foot_pos,
             ref_height=ref.base_height, ref_gravity=ref.base_gravity)
         total, terms = compute_rewards(state, self.reward_cfg, self.dt)

@@ -27,6 +27,7 @@ class RewardState:
     foot_pos: np.ndarray  #: (N, 6, 3) foot positions, body frame (m)
     foot_vel_world: np.ndarray  #: (N, 6, 3) foot velocities, world frame (m/s)
     foot_contact: np.ndarray  #: (N, 6) bool, the foot touches the ground
+    foot_clearance: np.ndarray  #: (N, 6) lowest point of each foot above the ground under it (m)
     leg_collision: np.ndarray  #: (N,) bool, a non-foot link touches the ground
     action: np.ndarray  #: (N, 18) policy action a_t
     last_action: np.ndarray  #: (N, 18) a_{t-1}
@@ -120,13 +121,21 @@ def foot_slip(s: RewardState, c: RewardConfig) -> np.ndarray:
     return np.sum(speed * s.foot_contact, axis=1)
 
 
+def foot_clearance(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """sum over feet of |v_foot_xy| x max(0, target - clearance): a foot that travels
+    lower than ``clearance_target`` above the ground meets a riser with its toe."""
+    speed = np.linalg.norm(s.foot_vel_world[:, :, :2], axis=2)
+    deficit = np.maximum(c.clearance_target - s.foot_clearance, 0.0)
+    return np.sum(speed * deficit, axis=1)
+
+
 #: Every term by name: the keys of the weight tables in training.config.
 TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
     f.__name__: f for f in (
         lin_vel_tracking, ang_vel_tracking, orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
         action_smoothing_2nd, vertical_velocity, base_angular_velocity, torque,
-        joint_motion, foot_slip)}
+        joint_motion, foot_slip, foot_clearance)}
 
 
 def check_weights(config: RewardConfig) -> None:

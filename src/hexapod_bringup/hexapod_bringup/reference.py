@@ -15,7 +15,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hexapod_bringup.graph import GraphError, GraphSpec, NodeSpec, node_parameters
-from hexapod_bringup.scenario import Recording, Segment, command_at, profile_duration
+from hexapod_bringup.scenario import (HeadingHold, Recording, Segment, command_at,
+                                      profile_duration, yaw_of)
 from hexapod_policy.config import PARAMETER_NAMES, NodeConfig
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.runner import InferenceStatus, PolicyRunner
@@ -39,11 +40,12 @@ def _own(values: Mapping[str, Any]) -> dict[str, Any]:
 
 def run_reference(graph: GraphSpec, profile: Sequence[Segment], *,
                   node_overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                  settle_s: float = 1.0) -> Recording:
+                  settle_s: float = 1.0, operator: HeadingHold | None = None) -> Recording:
     """Run ``profile`` on the graph's sim bridge physics and policy step, without ROS.
 
     Like the graph run, the policy starts on the first step with a zero command for
     ``settle_s`` before the profile; samples are the exact torso state after each step.
+    ``operator`` steers the profile's command from the torso pose, as the graph run's.
     """
     overrides = node_overrides or {}
     sim_spec, policy_spec = _node(graph, 'sim_bridge'), _node(graph, 'policy_node')
@@ -59,9 +61,17 @@ def run_reference(graph: GraphSpec, profile: Sequence[Segment], *,
     period = cfg.control_period
     cmd = np.zeros((1, 3))
     rec = Recording()
+    truth = core.ground_truth()
+
+    def command(t: float) -> tuple[float, float, float]:
+        wanted = command_at(profile, t)
+        if operator is None:
+            return wanted
+        return operator.command(wanted, truth.position[1], yaw_of(truth.orientation))
+
     for k in range(int(round((settle_s + profile_duration(profile)) / period))):
         t = k * period - settle_s
-        cmd[0] = command_at(profile, t) if t >= 0.0 else (0.0, 0.0, 0.0)
+        cmd[0] = command(t) if t >= 0.0 else (0.0, 0.0, 0.0)
         joints, imu = core.joint_reading(), core.imu_reading()
         status = controller.step(imu.angular_velocity[None], imu.orientation[None], cmd,
                                  joints.position[None], joints.velocity[None])
@@ -76,6 +86,6 @@ def run_reference(graph: GraphSpec, profile: Sequence[Segment], *,
         truth = core.ground_truth()
         w, x, y, _ = truth.orientation
         v, av = truth.linear_velocity_body, truth.angular_velocity_body
-        rec.append(t_after, command_at(profile, t_after), truth.position,
+        rec.append(t_after, command(t_after), truth.position,
                    (v[0], v[1], av[2], av[0], av[1]), 1.0 - 2.0 * (x * x + y * y))
     return rec

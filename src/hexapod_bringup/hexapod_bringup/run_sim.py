@@ -33,9 +33,9 @@ from sensor_msgs.msg import JointState
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
 from hexapod_bringup.reference import run_reference
-from hexapod_bringup.scenario import (DEFAULT_PROFILE, Recording, Segment, command_at,
-                                      compute_report, plot_tracking, profile_duration,
-                                      segment_speeds)
+from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
+                                      command_at, compute_report, plot_tracking,
+                                      profile_duration, segment_speeds, yaw_of)
 
 LOG = logging.getLogger('run_sim')
 SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')
@@ -59,11 +59,14 @@ class ScenarioNode(Node):
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
-                 until: Callable[[Recording], bool] | None = None) -> None:
+                 until: Callable[[Recording], bool] | None = None,
+                 operator: HeadingHold | None = None) -> None:
         super().__init__('scenario')
         self.profile = profile
         self.settle_s = settle_s
         self.until = until
+        self.operator = operator
+        self._y_yaw = (0.0, 0.0)  # torso y and heading at the latest odometry
         self.rec = Recording()
         self.t0: float | None = None
         self.sim_now = 0.0
@@ -122,6 +125,9 @@ class ScenarioNode(Node):
         if self.t0 is None and self.controller_seen:
             self.t0 = stamp + self.settle_s
         self.sim_now = stamp
+        q = msg.pose.pose.orientation
+        p = msg.pose.pose.position
+        self._y_yaw = (p.y, yaw_of((q.w, q.x, q.y, q.z)))
         # Also once per sim step: faster than real time (lockstep) a wall-clock rate alone
         # would let the controllers' 0.5 s (sim time) cmd_vel timeout fire between messages.
         self._publish_cmd()
@@ -130,16 +136,19 @@ class ScenarioNode(Node):
         t = stamp - self.t0
         if t < 0.0 or self.done():
             return
-        q = msg.pose.pose.orientation
-        p = msg.pose.pose.position
         tw = msg.twist.twist
         up_z = 1.0 - 2.0 * (q.x * q.x + q.y * q.y)
-        self.rec.append(t, command_at(self.profile, t), (p.x, p.y, p.z),
+        self.rec.append(t, self._command(t), (p.x, p.y, p.z),
                         (tw.linear.x, tw.linear.y, tw.angular.z, tw.angular.x, tw.angular.y),
                         up_z)
 
+    def _command(self, t: float) -> tuple[float, float, float]:
+        """The profile's command at ``t``, steered by the operator if there is one."""
+        wanted = command_at(self.profile, t)
+        return wanted if self.operator is None else self.operator.command(wanted, *self._y_yaw)
+
     def _publish_cmd(self) -> None:
-        vx, vy, wz = command_at(self.profile, self.elapsed) if self.elapsed >= 0 else (0, 0, 0)
+        vx, vy, wz = self._command(self.elapsed) if self.elapsed >= 0 else (0, 0, 0)
         msg = Twist()
         msg.linear.x, msg.linear.y, msg.angular.z = float(vx), float(vy), float(wz)
         self.cmd_pub.publish(msg)
@@ -150,16 +159,18 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       until: Callable[[Recording], bool] | None = None,
                       events: Sequence[tuple[float, Callable[[ScenarioNode], None]]] = (),
                       log_dir: pathlib.Path | None = None,
-                      wall_limit_s: float = 180.0) -> tuple[Recording, str | None]:
+                      wall_limit_s: float = 180.0,
+                      operator: HeadingHold | None = None) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
 
     ``events`` are ``(t, action)`` pairs: ``action(scenario)`` runs once when the profile
     time passes ``t`` (a push, say). ``until`` may end the run early (a goal reached).
+    ``operator`` steers the profile's command from the odometry (a course's centre line).
     """
     runner = GraphRunner(graph, overrides=overrides, node_overrides=node_overrides,
                          log_dir=log_dir)
     rclpy.init()
-    scenario = ScenarioNode(profile=profile, until=until)
+    scenario = ScenarioNode(profile=profile, until=until, operator=operator)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s

@@ -54,6 +54,33 @@ def command_at(profile: Sequence[Segment], t: float) -> tuple[float, float, floa
     return (0.0, 0.0, 0.0)
 
 
+def yaw_of(quat_wxyz: Sequence[float]) -> float:
+    """Heading (rad) of a unit quaternion (w, x, y, z) about world z."""
+    w, x, y, z = quat_wxyz
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadingHold:
+    """An operator who keeps the robot on a course's centre line (world y = 0, heading +x).
+
+    A robot under a pure velocity command drifts: nothing in ``cmd_vel`` knows where the
+    course is, and on stairs a stubbed foot turns the body a little each time. On the real
+    course a person at the teleop steers back; this is that person, as a rule: aim at
+    ``-atan(lookahead_gain * y)`` and turn towards it at ``yaw_gain`` per radian of error,
+    at most ``max_wz``, added to the profile's own yaw rate.
+    """
+
+    lookahead_gain: float = 1.0  #: rad of aim per m of lateral offset (through atan)
+    yaw_gain: float = 1.5  #: rad/s of yaw rate per rad of heading error
+    max_wz: float = 0.3  #: rad/s
+
+    def command(self, cmd: Sequence[float], y: float, yaw: float) -> tuple[float, float, float]:
+        error = math.remainder(-math.atan(self.lookahead_gain * y) - yaw, math.tau)
+        turn = min(max(self.yaw_gain * error, -self.max_wz), self.max_wz)
+        return (float(cmd[0]), float(cmd[1]), float(cmd[2]) + turn)
+
+
 @dataclasses.dataclass
 class Recording:
     """Samples of one run, appended by the recorder at the odometry rate."""

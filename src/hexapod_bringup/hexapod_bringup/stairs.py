@@ -5,8 +5,10 @@ For each course (``stairs_down`` at 0.1 m/s, the paper's simulation; ``stairs_up
 policy_node; ``baseline``: sim_bridge + rtmg_node with the bridge's joint PD, P 50 /
 D 0.5), every seed runs the same randomised robot (start offset, foot friction, motor
 strength, joint friction, damping, armature, payload, drawn within training's ranges)
-in lockstep on sim time. A run succeeds when the torso passes the end of the course
-without a fall within the time limit. Then push recovery on flat ground: lateral
+in lockstep on sim time, steered back to the course's centre line by the same operator
+rule (:class:`~hexapod_bringup.scenario.HeadingHold`, as a person at the teleop would;
+``--no-steer`` runs the bare velocity command). A run succeeds when the torso passes the
+end of the course without a fall within the time limit. Then push recovery on flat ground: lateral
 impulses of rising size during walking, survival rate per impulse and controller.
 
 Writes ``<out>/report.json``, ``<out>/fig10_rates.png`` (roll and pitch rate over time,
@@ -29,7 +31,7 @@ import numpy as np
 
 from hexapod_bringup.graph import GraphError, load_graph
 from hexapod_bringup.run_sim import choose_controller, run_graph_profile
-from hexapod_bringup.scenario import Recording, Segment, compute_report
+from hexapod_bringup.scenario import HeadingHold, Recording, Segment, compute_report
 from hexapod_description.model import STAIRS_COURSES
 
 LOG = logging.getLogger('stairs')
@@ -113,12 +115,14 @@ class Harness:
     model: pathlib.Path | None
     out: pathlib.Path
     controllers: tuple[str, ...]
+    operator: HeadingHold | None = HeadingHold()  #: steers the course runs (not the pushes)
 
     def graph(self, controller: str):
         return load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
 
     def run(self, controller: str, scene: str, seed: int, profile, until=None,
-            events=(), tag: str = '') -> tuple[Recording, str | None]:
+            events=(), tag: str = '', operator: HeadingHold | None = None
+            ) -> tuple[Recording, str | None]:
         sim = {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}
         nodes = {'sim_bridge': sim}
         if controller == 'policy':
@@ -126,7 +130,7 @@ class Harness:
         logs = self.out / 'logs' / f'{tag or scene}_{controller}_{seed}'
         return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
                                  overrides={'use_sim_time': True}, until=until, events=events,
-                                 log_dir=logs, wall_limit_s=600.0)
+                                 log_dir=logs, wall_limit_s=600.0, operator=operator)
 
 
 def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
@@ -138,7 +142,8 @@ def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
         runs = []
         for seed in range(seeds):
             rec, reason = h.run(controller, course, seed, profile,
-                                until=lambda r: r.pos[-1][0] >= goal or r.up_z[-1] < 0.5)
+                                until=lambda r: r.pos[-1][0] >= goal or r.up_z[-1] < 0.5,
+                                operator=h.operator)
             if reason is not None:
                 raise RuntimeError(f'{course} {controller} seed {seed}: {reason}')
             metrics = run_metrics(rec, course)
@@ -232,6 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--model', type=pathlib.Path, default=None,
                         help='ONNX policy (default: the shipped policy)')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('out/stairs'))
+    parser.add_argument('--no-steer', action='store_true',
+                        help='no operator: the course runs get the bare forward command')
     return parser
 
 
@@ -247,10 +254,13 @@ def main(args: list[str] | None = None) -> int:
         except GraphError as exc:
             LOG.error('%s', exc)
             return 2
-    h = Harness(model, opts.out, tuple(opts.controllers))
+    h = Harness(model, opts.out, tuple(opts.controllers),
+                None if opts.no_steer else HeadingHold())
     wall0 = time.monotonic()
     report: dict = {'model': str(model) if model else None, 'seeds': opts.seeds,
-                    'seed_ranges': SEED_RANGES, 'courses': {}}
+                    'seed_ranges': SEED_RANGES,
+                    'operator': dataclasses.asdict(h.operator) if h.operator else None,
+                    'courses': {}}
     traces = {}
     for course in opts.courses:
         results, traces[course] = run_course(h, course, opts.seeds)
