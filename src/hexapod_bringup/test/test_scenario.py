@@ -75,3 +75,22 @@ def test_segment_speeds_average_each_segment_after_its_settling_time() -> None:
     short = segment_speeds(rec, (Segment('blip', 0.1), Segment('rest', 100.0)), skip_s=2.0)
     assert short[0]['measured'] is not None  # a short segment keeps its second half
     assert segment_speeds(Recording(), profile)[0]['measured'] is None
+
+
+def test_heading_hold_steers_back_to_the_centre_line_within_its_limit() -> None:
+    from hexapod_bringup.scenario import HeadingHold, yaw_of
+
+    op = HeadingHold()
+    assert op.command((0.15, 0.0, 0.0), 0.0, 0.0) == (0.15, 0.0, 0.0)  # on the line
+    # left of the line (y > 0), heading +x: turn right, by 1.5 x atan(0.1)
+    assert op.command((0.15, 0.0, 0.0), 0.1, 0.0)[2] == pytest.approx(-1.5 * math.atan(0.1))
+    # on the line but turned left: turn back right; far off: at most 0.3 rad/s
+    assert op.command((0.15, 0.0, 0.0), 0.0, 0.1)[2] == pytest.approx(-0.15)
+    assert op.command((0.15, 0.0, 0.0), -3.0, 0.0)[2] == pytest.approx(0.3)
+    # the profile's own yaw rate is kept; a heading across +-pi wraps the short way
+    assert op.command((0.0, 0.0, 0.2), 0.0, 0.0)[2] == pytest.approx(0.2)
+    assert op.command((0.0, 0.0, 0.0), 0.0, 2 * math.pi - 0.1)[2] == pytest.approx(0.15)
+    assert op.command((0.0, 0.0, 0.0), 0.0, math.pi - 0.05)[2] == pytest.approx(-0.3)
+    half = math.sqrt(0.5)
+    assert yaw_of((half, 0.0, 0.0, half)) == pytest.approx(math.pi / 2)
+    assert yaw_of((1.0, 0.0, 0.0, 0.0)) == 0.0
