@@ -36,6 +36,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_rtmg.generator import Rtmg
 from hexapod_rtmg.params import RtmgParams
 
@@ -255,12 +256,12 @@ def main(args: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='rtmg_node', description=USAGE,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
     node = None
     status = 0
     try:
         node = RtmgNode()
-        rclpy.spin(node)
+        spin_until_signal(node, received)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:
