@@ -27,6 +27,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu
 
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_imu import protocol
 from hexapod_imu.parser import ImuSample, ParserConfig, ParserConfigError, RemapError
 from hexapod_imu.sensor import (EbimuSession, LinkState, SessionConfig, SessionConfigError,
@@ -281,7 +282,7 @@ def main(args: list[str] | None = None) -> int:
         description='EBIMU-9DOFV5 serial IMU node: configures the sensor, publishes imu/data '
                     '(sensor_msgs/Imu, REP-103/REP-145) and diagnostics, reconnects after an '
                     'unplug.', epilog=_help_text()).parse_known_args(user_args)  # argv[0] too
-    rclpy.init(args=argv)
+    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
     try:
         node = ImuNode()
     except (ParameterError, InvalidParameterTypeException,
@@ -290,7 +291,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        spin_until_signal(node, received)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
