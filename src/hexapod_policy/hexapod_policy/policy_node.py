@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import array
 import math
-import signal
 import sys
 import time
 from typing import Any, Sequence
@@ -30,14 +29,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
 from hexapod_policy.config import PARAMETERS, ConfigError, NodeConfig, usage
 from hexapod_policy.contract import ContractError
@@ -47,8 +46,6 @@ from hexapod_policy.runner import InferenceStatus, ModelError, PolicyRunner
 from hexapod_policy.supervisor import (
     Input, Output, State, Supervisor, Transition)
 
-#: Longest wait of the main loop before it looks at the stop flag again (s).
-SPIN_TIMEOUT_S = 0.1
 #: A quaternion whose norm is further than this from 1 is rejected as corrupt.
 QUAT_NORM_TOLERANCE = 0.1
 #: In joint_states-triggered mode a message starts a step only if the previous step is at
@@ -440,20 +437,6 @@ class PolicyNode(Node):
         super().destroy_node()
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM handler that only sets a flag the spin loop checks.
-
-    Raising KeyboardInterrupt from a handler can land inside a destructor or a C++
-    callback and be swallowed, leaving the node running; a flag cannot be lost.
-    """
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def __call__(self, signum: int, frame: Any) -> None:
-        self.signum = signum
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run hexapod_policy policy_node``; returns the exit code."""
     argv = list(sys.argv[1:] if args is None else args)
@@ -462,21 +445,15 @@ def main(args: Sequence[str] | None = None) -> int:
         return 0
     # rclpy's own handlers shut the context down before ``finally`` runs, which would
     # make the parting zero-torque command impossible: stop on a flag instead.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = _StopRequest()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    received = init_without_signal_handlers(args)
     try:
         node = PolicyNode()
     except (ConfigError, ModelError, ContractError) as exc:
         rclpy.logging.get_logger('policy_node').fatal(f'refusing to start: {exc}')
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        while stop.signum is None and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        spin_until_signal(node, received)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

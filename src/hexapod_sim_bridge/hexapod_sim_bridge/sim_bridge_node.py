@@ -17,7 +17,6 @@ realtime without it they are the node's (wall) clock and no ``/clock`` is publis
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 from collections import Counter
@@ -33,14 +32,14 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
 
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_sim_bridge.commands import (CommandError, parse_effort_command,
                                          parse_position_command)
@@ -80,9 +79,6 @@ class Param:
     default: object
     description: str
 
-
-#: Longest wait of the main loop before it looks at the stop flag again (s).
-SPIN_TIMEOUT_S = 0.1
 
 #: Every parameter of the node, declared once; config/sim_bridge.yaml ships these values.
 PARAMETERS: tuple[Param, ...] = (
@@ -463,21 +459,15 @@ def main(args: list[str] | None = None) -> int:
         return 0
     # rclpy's own SIGINT handler shuts the context down under a running callback, whose
     # next publish then raises: stop on a flag, between callbacks, instead.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda number, _frame: stop.append(number))
+    received = init_without_signal_handlers(argv)
     try:
         node = SimBridgeNode()
     except (ValueError, ModelLoadError, VideoUnavailableError, ParameterException) as err:
         rclpy.logging.get_logger('sim_bridge').fatal(f'cannot start: {err}')
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        spin_until_signal(node, received)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
