@@ -135,6 +135,7 @@ class PolicyNode(Node):
         self._last_trigger_stamp: float | None = None
         self._trigger_stamp = None  # header stamp of the sample being answered
         self._last_step_by_sample = False
+        self._watchdog_armed = False
         self._have_imu = False
         self._js_names: list[str] = list(JOINT_NAMES)
         self._js_perm = np.arange(NUM_JOINTS)
@@ -161,9 +162,13 @@ class PolicyNode(Node):
             JointState, 'joint_effort_cmd',
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        # imu/data before joint_states: the executor serves ready subscriptions in creation
+        # order, and the bridge publishes imu/data just before the joint_states that
+        # triggers a step, so after a stall of this process the step sees the IMU sample
+        # of the same instant, not the one before the stall.
+        self.create_subscription(Imu, 'imu/data', self._on_imu, qos_profile_sensor_data)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                  qos_profile_sensor_data)
-        self.create_subscription(Imu, 'imu/data', self._on_imu, qos_profile_sensor_data)
         self.create_subscription(Twist, 'cmd_vel', self._on_cmd_vel,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, 10)
@@ -220,6 +225,7 @@ class PolicyNode(Node):
             self._last_trigger_stamp = stamp
             self._trigger_stamp = msg.header.stamp
             self._last_step_by_sample = True
+            self._watchdog_armed = False
             self._step(now)
 
     def _on_imu(self, msg: Imu) -> None:
@@ -300,13 +306,23 @@ class PolicyNode(Node):
         """Step on the timer; when stepping on joint_states, only if a period went by
         without one (so stale or missing joint_states still reach the supervisor)."""
         now = self._now_s()
+        if self.config.loop_trigger == 'timer' or self._last_step is None:
+            self._step(now)
+            return
         # After a sample-triggered step wait 1.5 periods (the next sample is due at one);
         # once the timer has taken over, step every period until samples return.
         periods = WATCHDOG_PERIODS if self._last_step_by_sample else 1.0
-        if self.config.loop_trigger == 'timer' or self._last_step is None or (
-                now - self._last_step >= periods * self.config.control_period - 1e-9):
-            self._last_step_by_sample = False
-            self._step(now)
+        if now - self._last_step < periods * self.config.control_period - 1e-9:
+            self._watchdog_armed = False
+            return
+        if self._last_step_by_sample and not self._watchdog_armed:
+            # The executor serves due timers before ready subscriptions: after a stall of
+            # this process the sample may be waiting behind this very callback. Take over
+            # one tick later, if it still has not come.
+            self._watchdog_armed = True
+            return
+        self._last_step_by_sample = False
+        self._step(now)
 
     def _policy_torque(self, now: float) -> np.ndarray | None:
         """Run the policy on the current inputs; None (and safe) when its output is unusable."""

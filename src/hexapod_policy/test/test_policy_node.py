@@ -3,19 +3,24 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from policy_test_support import CLOCK_NS, CONTROL_NS, quat_from_rpy, wait_for
+from policy_test_support import (
+    CLOCK_NS, CONTROL_NS, PATIENCE_S, quat_from_rpy, wait_for)
 from hexapod_description.constants import (
     DEFAULT_JOINT_POS, JOINT_NAMES, NUM_JOINTS, TORQUE_LIMIT)
 from hexapod_policy import testing
 from hexapod_policy.observation import (
     OBS_DIM, SLICE_ANG_VEL, SLICE_CLOCK, SLICE_COMMAND, SLICE_GRAVITY,
     SLICE_JOINT_POS, SLICE_JOINT_VEL, SLICE_PREV_TORQUE)
+from hexapod_policy.policy_node import PolicyNode
 from hexapod_policy.supervisor import Input, State
 
 PERIOD = CONTROL_NS * 1e-9
@@ -347,3 +352,60 @@ def test_a_clock_jumping_back_goes_safe_and_keeps_running(harness):
     robot.advance(0.2)
     assert node.steps >= steps + 9  # still stepping on the new timeline
     assert harness.call('enable').success
+
+
+def test_a_stall_of_the_policy_process_is_not_taken_for_stale_sensors(harness):
+    """After this process stalls past the stale age, the samples that waited in its
+    queues (the bridge's imu/data, then the joint_states that triggers a step) are what
+    the next step sees: the executor serves the due watchdog timer first and
+    subscriptions in creation order, which once sent a CI run to safe on its own lateness.
+    The node is spun here on wall time by hand, so the stall is a plain sleep."""
+    robot = harness.robot  # only its publishers: its lockstep loop is not started
+    path = testing.save_model(testing.slice_copy_model(range(9, 27)),
+                              harness.tmp_path / 'policy.onnx')
+    node = PolicyNode(parameter_overrides=[
+        Parameter('model_path', value=path), Parameter('autostart', value=True),
+        Parameter('loop_trigger', value='joint_states'),
+        # 200 ms: this test's own publishing may be descheduled on a loaded machine.
+        Parameter('stale_periods', value=10.0)])
+    gyros: list[np.ndarray] = []
+    step = node.controller.step
+
+    def recording_step(gyro, *args):
+        gyros.append(gyro[0].copy())
+        return step(gyro, *args)
+
+    node.controller.step = recording_step
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        wait_for(lambda: node.count_publishers('joint_states') >= 1
+                 and node.count_publishers('imu/data') >= 1, 'the fake robot')
+
+        def publish_pair(gyro) -> None:
+            robot.gyro = np.asarray(gyro, dtype=float)
+            robot.sim_ns += CONTROL_NS
+            robot.imu_pub.publish(robot.imu_msg())  # the bridge's order: IMU first
+            robot.js_pub.publish(robot.joint_state_msg())
+
+        def spin_until_answered() -> None:
+            stamp = robot.sim_ns * 1e-9  # the pair's joint_states started a step
+            deadline = time.monotonic() + PATIENCE_S
+            while node._last_trigger_stamp != pytest.approx(stamp, abs=1e-9):
+                assert time.monotonic() < deadline, 'no step on the joint_states sample'
+                executor.spin_once(timeout_sec=0.005)
+
+        for _ in range(25):
+            publish_pair((0.0, 0.0, 0.0))
+            spin_until_answered()
+        assert node.supervisor.state is State.ACTIVE, node.supervisor.reason
+        stale_after = node.supervisor.config.stale_after
+        seen = len(gyros)
+        publish_pair(GYRO)
+        time.sleep(2.5 * stale_after)  # the stall: nothing is spun
+        spin_until_answered()
+        assert node.supervisor.state is State.ACTIVE, node.supervisor.reason
+        np.testing.assert_allclose(gyros[seen], GYRO)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
