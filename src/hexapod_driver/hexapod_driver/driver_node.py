@@ -27,8 +27,9 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
@@ -472,18 +473,19 @@ def main(args: Sequence[str] | None = None) -> None:
     """Entry point of ``ros2 run hexapod_driver driver_node``."""
     argv = list(sys.argv if args is None else args)
     _usage().parse_args(remove_ros_args(argv)[1:])  # --help exits here, before ROS
-    rclpy.init(args=argv)
+    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
     node = DriverNode()
-    # One executor thread: the callbacks are short (a service waits at most one I/O cycle
-    # for the bus lock), and rclpy's MultiThreadedExecutor re-yields queued callbacks in
-    # a busy loop that holds the GIL (ros2/rclpy#1452), which starved the I/O thread:
-    # 84 % of a core and joint_states at 22 Hz instead of 50 (benchmarks/bench_driver.py).
-    executor = SingleThreadedExecutor()
+    # One executor thread (spin_until_signal's): the callbacks are short (a service waits
+    # at most one I/O cycle for the bus lock), and rclpy's MultiThreadedExecutor re-yields
+    # queued callbacks in a busy loop that holds the GIL (ros2/rclpy#1452), which starved
+    # the I/O thread: 84 % of a core and joint_states at 22 Hz instead of 50
+    # (benchmarks/bench_driver.py). The context stays valid until release() has turned
+    # the torque off and said so.
     try:
         if node.autostart:
             if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 node.trigger_activate()
-        rclpy.spin(node, executor=executor)
+        spin_until_signal(node, received)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -45,6 +45,11 @@ LOG = logging.getLogger('dxl_emulator')
 MEMORY_SIZE = 256  #: bytes of control table emulated (the items we use end at 147)
 #: Incomplete bytes older than this are discarded, like a servo's packet timeout.
 RX_STALE_S = 0.05
+#: The latency timer (ms) a bus should assume when it talks to this emulator. Its replies
+#: come from a Python thread, as late as the host schedules it: 2-core CI VMs stall ~23 ms
+#: about once a second, beyond the 18 ms reply timeout of an 8 ms timer. 16 ms gives
+#: dynamixel-sdk's stock timeout (2 x 16 + 2 ms); the robot's U2D2 at 1 ms gives 4 ms.
+EMULATED_LATENCY_TIMER_MS = 16.0
 
 
 @dataclasses.dataclass

@@ -11,7 +11,7 @@ from hexapod_driver import protocol as p
 from hexapod_driver.bus import (CommError, ConfigVerifyError, DxlBus, LowLatencyPortHandler,
                                 ModelMismatchError, PortError, PortLostError, ServoConfig,
                                 ServoError)
-from hexapod_driver.emulator import DxlEmulator
+from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_driver.units import BUILTIN_MODELS
 
 XM430 = BUILTIN_MODELS['XM430-W350']
@@ -30,7 +30,7 @@ def emulator():
 
 @pytest.fixture
 def bus(emulator):
-    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=8.0)
+    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
     bus.open()
     yield bus
     bus.close()
@@ -61,7 +61,7 @@ def test_ping_checks_model_and_names_missing_ids(emulator, bus) -> None:
 
 def test_model_mismatch_is_reported() -> None:
     with DxlEmulator(IDS, 'XM430-W210') as emu:
-        bus = DxlBus(emu.slave_path, IDS, XM430, latency_timer_ms=8.0)
+        bus = DxlBus(emu.slave_path, IDS, XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
         bus.open()
         with pytest.raises(ModelMismatchError, match='ID 1: 1030'):
             bus.ping_all()
@@ -70,7 +70,7 @@ def test_model_mismatch_is_reported() -> None:
 
 def test_old_firmware_disables_fast_sync() -> None:
     with DxlEmulator([1, 2], 'XM430-W350', firmware=44) as emu:
-        bus = DxlBus(emu.slave_path, [1, 2], XM430, latency_timer_ms=8.0)
+        bus = DxlBus(emu.slave_path, [1, 2], XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
         bus.open()
         bus.ping_all()
         assert not bus.use_fast_sync
@@ -167,7 +167,7 @@ def test_corrupted_replies_are_rejected(emulator, bus) -> None:
 def test_delayed_replies_time_out_and_short_delays_do_not(emulator, bus) -> None:
     emulator.set_faults(delay_s=0.002)  # well inside the reply timeout
     assert bus.read_state().method == 'fast'
-    # Far beyond the ~22 ms timeout (8 ms latency timer), so that even a reader thread
+    # Far beyond the ~38 ms timeout (16 ms latency timer), so that even a reader thread
     # descheduled for a while on a loaded machine finds no reply before its deadline.
     emulator.set_faults(delay_s=0.5)
     with pytest.raises(CommError) as info:

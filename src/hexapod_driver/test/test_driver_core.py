@@ -15,7 +15,7 @@ from hexapod_description.constants import JOINT_NAMES
 from hexapod_driver.bus import DxlBus
 from hexapod_driver.driver_core import (CommandError, DriverCore, DriverSettings,
                                         SafetyState, SettingsError)
-from hexapod_driver.emulator import DxlEmulator
+from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_driver.joint_map import parse_joint_map
 from hexapod_driver.units import BUILTIN_MODELS, ServoModel
 
@@ -63,7 +63,8 @@ def make_core(emulator):
 
     def make(**settings) -> tuple[DriverCore, Clock]:
         clock = Clock()
-        bus = DxlBus(emulator.slave_path, MAP.id_list, XM430, latency_timer_ms=8.0)
+        bus = DxlBus(emulator.slave_path, MAP.id_list, XM430,
+                     latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
         core = DriverCore(bus, MAP, XM430, DriverSettings(**{'reboot_settle_s': 0.1,
                                                              **settings}), clock=clock)
         core.connect()

@@ -146,6 +146,16 @@ def test_torque_command_lands_in_goal_current_with_sign(rig: Rig) -> None:
     assert rig.bus()['state'] == 'active'
 
 
+def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(rig: Rig) -> None:
+    """A plain Ctrl-C is the usual way off the robot: it must leave no servo holding torque
+    (the node stops between callbacks, its context still valid for release())."""
+    rig.probe.stream([0.5] * 18)
+    rig.wait(lambda: all(rig.torque()) and np.all(rig.goal_currents() != 0),
+             'torque on under a command')
+    assert rig.driver.stop() == 0, rig.driver.log_tail()
+    assert not any(rig.torque()), rig.driver.log_tail()
+
+
 def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:
     good = np.full(18, 0.8)
     rig.probe.stream(good.tolist())
