@@ -12,6 +12,7 @@ test_driver_bus.py. The rig lives in its own temporary directory, not pytest's
 
 from __future__ import annotations
 
+import contextlib
 import math
 import pathlib
 import tempfile
@@ -146,14 +147,17 @@ def test_torque_command_lands_in_goal_current_with_sign(rig: Rig) -> None:
     assert rig.bus()['state'] == 'active'
 
 
-def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(rig: Rig) -> None:
+def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(tmp_path) -> None:
     """A plain Ctrl-C is the usual way off the robot: it must leave no servo holding torque
-    (the node stops between callbacks, its context still valid for release())."""
-    rig.probe.stream([0.5] * 18)
-    rig.wait(lambda: all(rig.torque()) and np.all(rig.goal_currents() != 0),
-             'torque on under a command')
-    assert rig.driver.stop() == 0, rig.driver.log_tail()
-    assert not any(rig.torque()), rig.driver.log_tail()
+    (the node stops between callbacks, its context still valid for release()). A rig of
+    its own: the module's rig must outlive this test."""
+    with contextlib.contextmanager(_rig)(tmp_path) as rig:
+        rig.probe.stream([0.5] * 18)
+        rig.wait(lambda: all(rig.torque()) and np.all(rig.goal_currents() != 0),
+                 'torque on under a command')
+        log = rig.driver.log_path
+        assert rig.driver.stop() == 0, log.read_text()[-3000:]
+        assert not any(rig.torque()), log.read_text()[-3000:]
 
 
 def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:

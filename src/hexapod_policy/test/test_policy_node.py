@@ -330,10 +330,11 @@ def test_joint_states_triggered_loop_steps_once_per_period(harness):
     age = node.supervisor.since - node.supervisor.last_arrival(Input.JOINT_STATES)
     assert age <= node.supervisor.config.stale_after + PERIOD + 1e-6
     robot.advance(0.2)
-    # Without samples the timer steps: first 1.5 periods after the last sample (one tick
-    # late for a harness that waits every period, so it may time out once), then every
-    # period, in safe as well (damping, then zeros).
-    assert robot.lockstep_timeouts <= 1
+    # Without samples the timer steps: first 1.5 periods after the last sample and one
+    # more tick (the first overdue tick only arms the watchdog), so a harness that waits
+    # every period may time out twice; then every period, in safe as well (damping, then
+    # zeros).
+    assert robot.lockstep_timeouts <= 2
     stamps = [c[0] for c in robot.efforts_after(stopped_ns)]
     assert len(stamps) >= 10 and np.diff(stamps).max() <= 2 * CONTROL_NS
     assert np.median(np.diff(stamps)) == CONTROL_NS
