@@ -12,7 +12,6 @@ test_driver_bus.py. The rig lives in its own temporary directory, not pytest's
 
 from __future__ import annotations
 
-import contextlib
 import math
 import pathlib
 import tempfile
@@ -27,7 +26,7 @@ from hexapod_description.constants import JOINT_NAMES
 from lifecycle_msgs.msg import Transition
 from std_srvs.srv import Trigger
 
-from hexapod_driver.emulator import DxlEmulator
+from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 
 KT = 4.1 / 2.3  # N m / A (e-Manual, XM430-W350 stall at 12 V)
 LSB_A = 2.69e-3
@@ -36,7 +35,8 @@ RAD_S_PER_LSB = 0.229 * 2 * math.pi / 60
 DIRECTION = np.array([1, -1] * 9, dtype=float)
 OFFSET = np.linspace(-0.2, 0.25, 18)
 IDS = range(1, 19)
-PARAMS = {'latency_timer_ms': 8.0, 'command_timeout_periods': 25, 'bus_error_window': 10,
+PARAMS = {'latency_timer_ms': EMULATED_LATENCY_TIMER_MS, 'command_timeout_periods': 25,
+          'bus_error_window': 10,
           'bus_watchdog_ms': 2000, 'damping_kd': 0.5, 'damping_duration_s': 0.4,
           'reboot_settle_s': 0.2, 'diagnostics_period_s': 0.25}
 
@@ -145,19 +145,6 @@ def test_torque_command_lands_in_goal_current_with_sign(rig: Rig) -> None:
     rig.wait(lambda: np.all(np.abs(rig.goal_currents() - expected) <= 1.0),
              'Goal Current within 1 LSB of the command')
     assert rig.bus()['state'] == 'active'
-
-
-def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(tmp_path) -> None:
-    """A plain Ctrl-C is the usual way off the robot: it must leave no servo holding torque
-    (the node stops between callbacks, its context still valid for release()). A rig of
-    its own: the module's rig must outlive this test."""
-    with contextlib.contextmanager(_rig)(tmp_path) as rig:
-        rig.probe.stream([0.5] * 18)
-        rig.wait(lambda: all(rig.torque()) and np.all(rig.goal_currents() != 0),
-                 'torque on under a command')
-        log = rig.driver.log_path
-        assert rig.driver.stop() == 0, log.read_text()[-3000:]
-        assert not any(rig.torque()), log.read_text()[-3000:]
 
 
 def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:

@@ -15,11 +15,12 @@ from driver_ros_rig import (DriverProcess, Probe, unique_namespace, values_of, w
 from hexapod_description.constants import JOINT_NAMES
 from lifecycle_msgs.msg import Transition
 
-from hexapod_driver.emulator import DxlEmulator
+from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 
 RAD_PER_PULSE = 2 * math.pi / 4096
 IDS = range(1, 19)
-ROBUST = {'latency_timer_ms': 8.0, 'command_timeout_periods': 25, 'bus_error_window': 10,
+ROBUST = {'latency_timer_ms': EMULATED_LATENCY_TIMER_MS, 'command_timeout_periods': 25,
+          'bus_error_window': 10,
           'bus_watchdog_ms': 2000, 'diagnostics_period_s': 0.25}
 
 
@@ -69,6 +70,27 @@ def test_position_baseline_lands_in_goal_position(workdir: pathlib.Path) -> None
                 'joint_states at the commanded pose', detail)
         finally:
             _finish(driver, probe)
+
+
+def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(workdir: pathlib.Path) -> None:
+    """A plain Ctrl-C is the usual way off the robot: it must leave no servo holding torque
+    (the node stops between callbacks, its context still valid for release())."""
+    with DxlEmulator(IDS, link=workdir / 'tty') as emu:
+        driver, probe = _run(workdir, port=workdir / 'tty')
+        try:
+            detail = driver.log_tail
+            wait_for(lambda: values_of(probe.bus_status()).get('lifecycle') == 'active', 30,
+                     'active', detail)
+            probe.stream([0.5] * 18)
+            wait_for(lambda: all(emu.read_item(i, 'torque_enable') for i in IDS)
+                     and all(emu.read_item(i, 'goal_current') != 0 for i in IDS), 10,
+                     'torque on under a command', detail)
+        finally:
+            probe.close()
+            code = driver.stop()
+        log = (workdir / 'driver.log').read_text()[-3000:]
+        assert code == 0, log
+        assert not any(emu.read_item(i, 'torque_enable') for i in IDS), log
 
 
 def test_nonsense_parameters_leave_the_node_unconfigured_alive_and_saying_why(
