@@ -30,11 +30,16 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
 
 
 def spin_until_signal(node: Any, received: list[int]) -> None:
-    """Spin ``node`` on a single-threaded executor until ``received`` holds a signal."""
+    """Spin ``node`` on a single-threaded executor until ``received`` holds a signal or
+    the context is shut down from elsewhere; either way it returns, for the caller's
+    teardown. (No KeyboardInterrupt can come: the handlers above only fill the list.)"""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    while not received and rclpy.ok():
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    try:
+        while not received and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except ExternalShutdownException:
+        pass

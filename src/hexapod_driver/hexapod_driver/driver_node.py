@@ -29,7 +29,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
@@ -486,8 +485,6 @@ def main(args: Sequence[str] | None = None) -> None:
             if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
                 node.trigger_activate()
         spin_until_signal(node, received)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         node.release()
         node.destroy_node()

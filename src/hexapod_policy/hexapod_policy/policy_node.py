@@ -29,15 +29,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_policy.config import PARAMETERS, ConfigError, NodeConfig, usage
 from hexapod_policy.contract import ContractError
 from hexapod_policy.controller import PolicyController
@@ -470,8 +469,6 @@ def main(args: Sequence[str] | None = None) -> int:
         return 1
     try:
         spin_until_signal(node, received)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

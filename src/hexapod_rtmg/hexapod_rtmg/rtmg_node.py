@@ -27,7 +27,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -262,8 +261,6 @@ def main(args: Sequence[str] | None = None) -> int:
     try:
         node = RtmgNode()
         spin_until_signal(node, received)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     except (ValueError, ParameterException) as exc:
         # A bad configuration: say which value and refuse to start.
         rclpy.logging.get_logger('rtmg_node').fatal(f'invalid configuration: {exc}')

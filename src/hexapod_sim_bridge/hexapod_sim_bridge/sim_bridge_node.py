@@ -32,15 +32,14 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
 
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_sim_bridge.commands import (CommandError, parse_effort_command,
                                          parse_position_command)
 from hexapod_sim_bridge.sensors import SensorConfig
@@ -468,8 +467,6 @@ def main(args: list[str] | None = None) -> int:
         return 1
     try:
         spin_until_signal(node, received)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
