@@ -19,7 +19,4 @@ nodes:
     # A sensor gap of 5 periods (100 ms) before safe, not the robot's 3: a Python bridge
     # stepping MuJoCo in real time on a busy 2-core machine misses 60 ms now and then,
     # and a safe robot lies down for the rest of the run (robot.yaml keeps 3).
-    # Autostart after 1 s of unbroken sensor streams: a CI run saw a 344 ms joint_states
-    # gap 0.3-0.7 s after the policy took over, while the graph was still starting up.
-    overrides: {autostart: true, autostart_hold_s: 1.0, loop_trigger: joint_states,
-                stale_periods: 5.0}
+    overrides: {autostart: true, loop_trigger: joint_states, stale_periods: 5.0}

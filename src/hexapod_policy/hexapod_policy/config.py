@@ -56,8 +56,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('autostart', False,
               'go active by itself once joint_states and imu/data are fresh (initial '
               'standby only; leaving safe always needs ~/enable)'),
-    ParamSpec('autostart_hold_s', 0.0,
-              'autostart only once both sensors have been fresh this long without a break (s)'),
     ParamSpec('stale_periods', 3.0,
               'a joint_states or imu/data older than this many control periods is stale'),
     ParamSpec('cmd_timeout', 0.5, 'a cmd_vel older than this (s) becomes a zero command'),
@@ -106,7 +104,6 @@ _SCALAR_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     'gait_period': (lambda x: _number(x) and x > 0.0, 'a number > 0'),
     'action_scale': (lambda x: _number(x) and x > 0.0, 'a number > 0'),
     'autostart': (lambda x: isinstance(x, bool), 'true or false'),
-    'autostart_hold_s': (lambda x: _number(x) and x >= 0.0, 'a number >= 0'),
     'torque_speed_limit': (lambda x: isinstance(x, bool), 'true or false'),
     'stale_periods': (lambda x: _number(x) and x >= 1.0, 'a number >= 1'),
     'cmd_timeout': (lambda x: _number(x) and x > 0.0, 'a number > 0'),
@@ -131,7 +128,6 @@ class NodeConfig:
     torque_limit: tuple[float, ...]
     torque_speed_limit: bool
     autostart: bool
-    autostart_hold_s: float
     stale_periods: float
     cmd_timeout: float
     max_cmd_vel: tuple[float, float, float]
@@ -171,7 +167,6 @@ class NodeConfig:
             action_scale=float(v['action_scale']),
             torque_limit=tuple(float(x) for x in limit),
             torque_speed_limit=bool(v['torque_speed_limit']), autostart=bool(v['autostart']),
-            autostart_hold_s=float(v['autostart_hold_s']),
             stale_periods=float(v['stale_periods']), cmd_timeout=float(v['cmd_timeout']),
             max_cmd_vel=tuple(float(x) for x in cmd),
             fall_gravity_z=float(v['fall_gravity_z']),
@@ -193,8 +188,7 @@ class NodeConfig:
         return SupervisorConfig(
             control_period=self.control_period, stale_periods=self.stale_periods,
             cmd_timeout=self.cmd_timeout, fall_gravity_z=self.fall_gravity_z,
-            safe_damping_time=self.safe_damping_time, autostart=self.autostart,
-            autostart_hold=self.autostart_hold_s)
+            safe_damping_time=self.safe_damping_time, autostart=self.autostart)
 
 
 def usage() -> str:

@@ -72,9 +72,6 @@ class SupervisorConfig:
     safe_damping_time: float = 1.0
     #: Enable automatically once the inputs are fresh (from the initial standby only).
     autostart: bool = False
-    #: Autostart only after the inputs have been fresh this long without a break (s): the
-    #: first second of a graph (processes importing, DDS discovery) is when streams stall.
-    autostart_hold: float = 0.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -83,10 +80,9 @@ class SupervisorConfig:
             (self.cmd_timeout > 0.0, 'cmd_timeout must be > 0'),
             (-1.0 <= self.fall_gravity_z <= 1.0, 'fall_gravity_z must be in [-1, 1]'),
             (self.safe_damping_time >= 0.0, 'safe_damping_time must be >= 0'),
-            (self.autostart_hold >= 0.0, 'autostart_hold must be >= 0'),
         )
         values = (self.control_period, self.stale_periods, self.cmd_timeout,
-                  self.fall_gravity_z, self.safe_damping_time, self.autostart_hold)
+                  self.fall_gravity_z, self.safe_damping_time)
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f'supervisor thresholds must be finite: {self}')
         problems = [msg for ok, msg in checks if not ok]
@@ -120,7 +116,6 @@ class Supervisor:
         #: Recent transitions, oldest first.
         self.history: collections.deque[Transition] = collections.deque(maxlen=64)
         self._arrival: dict[Input, float | None] = {name: None for name in Input}
-        self._fresh_since: float | None = None  # inputs without a problem since (standby)
 
     # --- inputs ------------------------------------------------------------------------
     def note_input(self, name: Input, stamp: float) -> None:
@@ -184,12 +179,7 @@ class Supervisor:
             if problem is not None:
                 return self._enter(State.SAFE, now, problem)
         elif self.state is State.STANDBY and self.config.autostart:
-            if self.problem(now, gravity_z) is not None:
-                self._fresh_since = None
-                return None
-            if self._fresh_since is None:
-                self._fresh_since = now
-            if now - self._fresh_since >= self.config.autostart_hold - AGE_TOLERANCE:
+            if self.problem(now, gravity_z) is None:
                 return self._enter(State.ACTIVE, now, 'autostart: inputs fresh')
         return None
 

@@ -161,25 +161,3 @@ def test_a_clock_jumping_back_forgets_inputs_and_goes_safe():
 def test_config_validation(field, value):
     with pytest.raises(ValueError):
         SupervisorConfig(**{field: value})
-
-
-def test_autostart_waits_for_inputs_fresh_without_a_break_for_the_hold_time() -> None:
-    config = SupervisorConfig(autostart=True, autostart_hold=1.0)
-    sup = Supervisor(config, now=0.0)
-    t = 0.0
-    for _ in range(30):  # 0.6 s fresh, then a gap beyond the stale age
-        t += 0.02
-        sup.note_input(Input.JOINT_STATES, t)
-        sup.note_input(Input.IMU, t)
-        assert sup.update(t, -1.0) is None
-    t += 0.2
-    assert sup.update(t, -1.0) is None and sup.state is State.STANDBY
-    steps = 0
-    while sup.state is State.STANDBY:  # the hold starts again after the gap
-        t += 0.02
-        steps += 1
-        sup.note_input(Input.JOINT_STATES, t)
-        sup.note_input(Input.IMU, t)
-        sup.update(t, -1.0)
-    assert sup.state is State.ACTIVE and sup.reason == 'autostart: inputs fresh'
-    assert steps * 0.02 == pytest.approx(1.02, abs=0.021)
