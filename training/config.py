@@ -28,12 +28,19 @@ class CommandConfig:
     """Probability that a sampled command is exactly zero (standing-still episodes)."""
     resample_s: float = 10.0
     """Commands are resampled this often within an episode (s)."""
+    single_axis_prob: float = 0.0
+    """Probability that a sampled command moves along one axis only (vx, vy or wz, equally
+    likely): an operator's commands are mostly pure forward, pure strafe or pure turn,
+    and a command drawn uniformly from the 3-D box almost never is."""
 
 
 @dataclasses.dataclass(frozen=True)
 class RandomizationConfig:
     """Domain randomisation ranges: a multiplicative ``(lo, hi)`` or an additive range."""
 
+    enabled: bool = True
+    """Randomise the robots' physics at every reset; False keeps the nominal model
+    (evaluation of the nominal robot)."""
     motor_strength: tuple[float, float] = (0.85, 1.15)
     """Scale of the torque each motor delivers for a command (gear and current-loop spread)."""
     joint_friction: tuple[float, float] = (0.5, 1.5)
@@ -140,6 +147,10 @@ STAGE1_REWARDS: Mapping[str, float] = {
     'torque': -0.01,
     'joint_motion': -2.0e-7,
     'foot_slip': -0.4,
+    # Policy v6 (not in the paper): narrow tracking kernels beside the paper's wide ones,
+    # so the last 0.02-0.04 m/s and 0.05 rad/s of a command still pay (training/README.md).
+    'lin_vel_tracking_fine': 1.0,
+    'ang_vel_tracking_fine': 0.5,
 }
 #: Paper Table 6 (stage 2): stage 1 without the three imitation terms, and one deviation:
 #: the linear-velocity tracking weight doubled. Without imitation nothing else pulls the
@@ -147,7 +158,8 @@ STAGE1_REWARDS: Mapping[str, float] = {
 #: of the command (lateral at a quarter of it); see training/README.md.
 STAGE2_REWARDS: Mapping[str, float] = {
     **{k: v for k, v in STAGE1_REWARDS.items() if not k.endswith('_imitation')},
-    'lin_vel_tracking': 2.0, 'foot_clearance': -10.0}
+    'lin_vel_tracking': 2.0, 'foot_clearance': -10.0,
+    'lin_vel_tracking_fine': 1.5, 'ang_vel_tracking_fine': 0.75}
 #: Stage 2's linear-velocity kernel width (stage 1: 0.02), a deviation: exp(-e^2 / 0.02)
 #: scores a 0.04 m/s shortfall 0.92, and the v3 policy walked 0.1 m/s commands at 0.06;
 #: 0.008 scores it 0.82 (training/README.md).
@@ -165,6 +177,11 @@ class RewardConfig:
     """``exp(-|v_xy - v_cmd|^2 / sigma)`` (m^2/s^2)."""
     ang_vel_sigma: float = 0.04
     """``exp(-(w_z - w_cmd)^2 / sigma)``."""
+    lin_vel_fine_sigma: float = 0.001
+    """Width of ``lin_vel_tracking_fine`` (m^2/s^2): a 0.01 m/s error scores 0.90, 0.04 m/s
+    0.20, where the wide kernel scores both above 0.8."""
+    ang_vel_fine_sigma: float = 0.005
+    """Width of ``ang_vel_tracking_fine`` (rad^2/s^2): 0.03 rad/s scores 0.84, 0.1 rad/s 0.14."""
     orientation_sigma: float = 0.1
     """``exp(-|(roll, pitch) - imit|^2 / sigma)`` (rad^2)."""
     height_sigma: float = 0.025
@@ -212,6 +229,18 @@ class PPOConfig:
     """Actor and critic MLP hidden layers, ELU (paper §4.1)."""
     save_interval: int = 50
     """Checkpoint every this many updates (resumable)."""
+    symmetry: str = 'none'
+    """Left-right symmetry through rsl-rl's extension (``training.symmetry``): 'none',
+    'loss' (mirror loss on the actor) or 'augment' (every mini-batch doubled by its
+    mirror image, for actor and critic)."""
+    mirror_loss_coeff: float = 1.0
+    """Weight of the mirror loss when ``symmetry`` is 'loss'."""
+    privileged_critic: bool = False
+    """The critic also sees the true state the robot cannot measure (body velocity, torso
+    height, foot contacts and clearances, friction, payload); the actor never does."""
+    eval_interval: int = 50
+    """Every this many updates the runner measures command tracking on a fixed held-out
+    set of nominal robots (``training.tracking``) and logs ``eval/*``; 0 disables."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,20 +277,32 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # k = 100 the prior still weighs 0.008 after 2000 x 24 steps, and the first shipped
     # stage-1 policy leaned on it (its speed ratio fell from 0.71 to 0.30 without it).
     # k = 50 leaves the last ~600 updates of stage 1 prior-free (weight < 1e-3).
-    stage1_env = dataclasses.replace(EnvConfig(), decap=DecapConfig(k=50.0))
+    # Policy v6: 40 % of the commands move along one axis only (an operator's commands).
+    # Policy v6: 1500 stage-1 updates (v5: 2000) to fit the 90 min budget with mirror
+    # augmentation, so DecAP k = 35 keeps the last ~500 updates prior-free as k = 50 did.
+    stage1_env = dataclasses.replace(
+        EnvConfig(), decap=DecapConfig(k=35.0),
+        commands=dataclasses.replace(CommandConfig(), single_axis_prob=0.4))
+    # Policy v6: six curriculum levels, so the stairs tiles have the 36 mm rise of the
+    # ascent course (0, 12, ..., 60 mm).
     stage2_env = dataclasses.replace(
         stage1_env, decap=DecapConfig(enabled=False),
-        terrain=TerrainConfig(kind='mixed'),
+        terrain=TerrainConfig(kind='mixed', curriculum_levels=6),
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
-    stage1_ppo = PPOConfig()
-    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1000)
+    # Policy v6: left-right symmetry (mirror augmentation doubles every mini-batch, so two
+    # epochs cost what four did) and a privileged critic (training/README.md).
+    stage1_ppo = PPOConfig(max_iterations=1500, num_learning_epochs=2, symmetry='augment',
+                           privileged_critic=True)
+    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=700)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
         stage1_ppo = dataclasses.replace(stage1_ppo, max_iterations=2, num_steps_per_env=8,
-                                         hidden_dims=(32, 32), save_interval=1)
+                                         hidden_dims=(32, 32), save_interval=1,
+                                         eval_interval=2)
         stage2_ppo = dataclasses.replace(stage2_ppo, max_iterations=2, num_steps_per_env=8,
-                                         hidden_dims=(32, 32), save_interval=1)
+                                         hidden_dims=(32, 32), save_interval=1,
+                                         eval_interval=2)
     return TrainConfig(stages=(
         StageConfig('stage1', stage1_env, RewardConfig(weights=dict(STAGE1_REWARDS)),
                     stage1_ppo),

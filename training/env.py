@@ -175,12 +175,31 @@ class HexapodBatchEnv:
             add_noise(self.obs, self.rng, level=level, spec=self.obs_spec, out=self.obs)
         return self.obs
 
+    def privileged(self) -> np.ndarray:
+        """The critic's privileged state (N, PRIVILEGED_DIM), ``training.symmetry`` order:
+        body velocity, torso height, foot contacts and clearances, foot friction, payload."""
+        pos, quat, lin_world, _ = self._root()
+        feet = self.site_xpos[:, self.ids.foot_site]
+        ground = self.terrain.ground_height(feet[:, :, :2].reshape(-1, 2)).reshape(-1, NUM_LEGS)
+        torso = self.ids.torso_body
+        return np.concatenate([
+            quat_rotate_inverse(quat, lin_world) * 2.0,
+            (pos[:, 2:3] - self.terrain.ground_height(pos[:, :2])[:, None]) * 10.0,
+            (self.sensordata[:, self._touch_adr] > 1e-3).astype(np.float64),
+            np.clip((feet[:, :, 2] - ground - self._foot_radius) * 10.0, -1.0, 1.0),
+            self._dr['geom_friction'][:, self.ids.foot_geom[0], :1],
+            (self._dr['body_mass'][:, torso] - self._nominal['body_mass'][torso])[:, None],
+        ], axis=1).astype(np.float32)
+
     # --- commands and randomisation ---------------------------------------------------------
     def _sample_commands(self, idx: np.ndarray) -> None:
         c = self.cfg.commands
         k = idx.size
         cmd = np.stack([self.rng.uniform(*c.vx_range, k), self.rng.uniform(*c.vy_range, k),
                         self.rng.uniform(*c.wz_range, k)], axis=1)
+        single = np.flatnonzero(self.rng.random(k) < c.single_axis_prob)
+        keep = self.rng.integers(0, 3, single.size)
+        cmd[single] *= np.eye(3)[keep]
         cmd[self.rng.random(k) < c.standing_prob] = 0.0
         self.command[idx] = cmd
         self.cmd_steps[idx] = 0
@@ -188,6 +207,9 @@ class HexapodBatchEnv:
     def _randomize(self, idx: np.ndarray) -> None:
         r = self.cfg.randomization
         k = idx.size
+        if not r.enabled:
+            self._restore_nominal(idx)
+            return
         u = self.rng.uniform
         act = self.ids.actuator
         self.strength[idx] = u(*r.motor_strength, (k, NUM_JOINTS))
@@ -207,6 +229,14 @@ class HexapodBatchEnv:
                                              + u(*r.base_mass_delta, k))
         ipos = self._nominal['body_ipos'][torso]
         self._dr['body_ipos'][idx, torso, :2] = ipos[:2] + u(*r.com_shift, (k, 2))
+        self.batch.set_const(idx)
+
+    def _restore_nominal(self, idx: np.ndarray) -> None:
+        """Give robots ``idx`` the model's own physics (no randomisation)."""
+        self.strength[idx] = 1.0
+        self._gear[idx[:, None], self.ids.actuator[None, :], 0] = 1.0
+        for name, nominal in self._nominal.items():
+            self._dr[name][idx] = nominal
         self.batch.set_const(idx)
 
     # --- reset ------------------------------------------------------------------------------

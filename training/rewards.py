@@ -58,6 +58,17 @@ def ang_vel_tracking(s: RewardState, c: RewardConfig) -> np.ndarray:
     return np.exp(-np.square(s.ang_vel[:, 2] - s.command[:, 2]) / c.ang_vel_sigma)
 
 
+def lin_vel_tracking_fine(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """exp(-|v_xy - v_cmd|^2 / sigma_fine): the narrow kernel that tells 0.06 from 0.1 m/s."""
+    err = np.sum(np.square(s.lin_vel[:, :2] - s.command[:, :2]), axis=1)
+    return np.exp(-err / c.lin_vel_fine_sigma)
+
+
+def ang_vel_tracking_fine(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """exp(-(w_z - w_cmd)^2 / sigma_fine): straight lines, a yaw drift of 0.05 rad/s costs."""
+    return np.exp(-np.square(s.ang_vel[:, 2] - s.command[:, 2]) / c.ang_vel_fine_sigma)
+
+
 def orientation_imitation(s: RewardState, c: RewardConfig) -> np.ndarray:
     """exp(-|theta - theta_imit|^2 / sigma), theta = (roll, pitch)."""
     err = np.sum(np.square(_roll_pitch(s.gravity) - _roll_pitch(s.ref_gravity)), axis=1)
@@ -132,7 +143,8 @@ def foot_clearance(s: RewardState, c: RewardConfig) -> np.ndarray:
 #: Every term by name: the keys of the weight tables in training.config.
 TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
     f.__name__: f for f in (
-        lin_vel_tracking, ang_vel_tracking, orientation_imitation, height_imitation,
+        lin_vel_tracking, ang_vel_tracking, lin_vel_tracking_fine, ang_vel_tracking_fine,
+        orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
         action_smoothing_2nd, vertical_velocity, base_angular_velocity, torque,
         joint_motion, foot_slip, foot_clearance)}

@@ -24,22 +24,37 @@ from rsl_rl.algorithms import PPO
 
 from training.config import StageConfig
 from training.env import HexapodBatchEnv
+from training.symmetry import mirror_augmentation
+from training.tracking import HELD_OUT_COMMANDS, held_out_summary, hold_commands, torch_policy
 from training.vecenv import RslVecEnv
 
 LOG = logging.getLogger('training')
+SYMMETRY_MODES = ('none', 'loss', 'augment')
+#: Hold and settling time of the held-out tracking check during training (s).
+EVAL_HOLD_S = 6.0
 
 
 def rsl_config(stage: StageConfig) -> dict:
     """The rsl-rl runner/algorithm dictionary for a stage."""
     p = stage.ppo
+    if p.symmetry not in SYMMETRY_MODES:
+        raise ValueError(f'ppo.symmetry must be one of {SYMMETRY_MODES}, got {p.symmetry!r}')
     model = {'class_name': 'rsl_rl.models.MLPModel', 'hidden_dims': list(p.hidden_dims),
              'activation': 'elu', 'obs_normalization': True}
+    symmetry = None
+    if p.symmetry != 'none':
+        symmetry = {'data_augmentation_func': mirror_augmentation,
+                    'use_data_augmentation': p.symmetry == 'augment',
+                    'use_mirror_loss': p.symmetry == 'loss',
+                    'mirror_loss_coeff': p.mirror_loss_coeff}
+    critic_groups = ['policy', 'privileged'] if p.privileged_critic else ['policy']
     return {
         'num_steps_per_env': p.num_steps_per_env,
         'save_interval': p.save_interval,
-        'obs_groups': {'actor': ['policy'], 'critic': ['policy']},
+        'obs_groups': {'actor': ['policy'], 'critic': critic_groups},
         'multi_gpu': None,
         'algorithm': {
+            'symmetry_cfg': symmetry,
             'class_name': 'rsl_rl.algorithms.PPO',
             'num_learning_epochs': p.num_learning_epochs,
             'num_mini_batches': p.num_mini_batches,
@@ -72,7 +87,8 @@ class StageRunner:
         torch.manual_seed(seed)
         torch.set_num_threads(2)
         self.env = HexapodBatchEnv(stage.env, stage.rewards, seed=seed)
-        self.vec = RslVecEnv(self.env, cfg=dataclasses.asdict(stage.env))
+        self.vec = RslVecEnv(self.env, cfg=dataclasses.asdict(stage.env),
+                             privileged=stage.ppo.privileged_critic)
         self.cfg = rsl_config(stage)
         self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec,
                                                 self.cfg, 'cpu')
@@ -148,6 +164,9 @@ class StageRunner:
                    'collect_s': t1 - t0, 'learn_s': t2 - t1,
                    **{k: float(np.mean(v)) for k, v in logs.items()},
                    **{f'loss/{k}': float(v) for k, v in losses.items()}}
+            if p.eval_interval and (self.iteration % p.eval_interval == 0
+                                    or self.iteration == p.max_iterations):
+                row.update(self.held_out_tracking())
             for key, value in row.items():
                 if key != 'iteration' and math.isfinite(value):
                     writer.add_scalar(key, value, self.iteration)
@@ -177,6 +196,20 @@ class StageRunner:
         summary['fraction_of_ceiling'] = (summary['collect_steps_per_s_mean']
                                           / summary['physics_ceiling_steps_per_s'])
         (self.dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=float))
+        return summary
+
+    def held_out_tracking(self) -> dict[str, float]:
+        """Commanded vs achieved velocity of the current actor on the held-out set."""
+        started = time.perf_counter()
+        result = hold_commands(torch_policy(self.alg.get_policy()), HELD_OUT_COMMANDS,
+                               hold_s=EVAL_HOLD_S, base=self.stage.env, seed=7)
+        summary = held_out_summary(result)
+        LOG.info('%s it %d held-out tracking: vx %.2f vy %.2f wz %.2f of the command, '
+                 'yaw drift %.3f rad/s, %.0f%% within tolerance (%.1f s)', self.stage.name,
+                 self.iteration, summary['eval/tracking_ratio_vx'],
+                 summary['eval/tracking_ratio_vy'], summary['eval/tracking_ratio_wz'],
+                 summary['eval/yaw_drift'], 100 * summary['eval/within_tolerance'],
+                 time.perf_counter() - started)
         return summary
 
     @staticmethod

@@ -14,13 +14,15 @@ from training.env import HexapodBatchEnv
 class RslVecEnv(VecEnv):
     """Presents the numpy batch environment to rsl-rl's PPO on the CPU.
 
-    The actor and the critic both see the 65-dim policy observation (group ``policy``):
-    the deployed policy has no privileged inputs, and an asymmetric critic is a possible
-    extension, not a requirement of the paper.
+    The actor sees the 65-dim policy observation (group ``policy``), the deployed
+    policy's only input. With ``privileged`` the critic also gets group ``privileged``
+    (``HexapodBatchEnv.privileged``), an asymmetric critic that costs the robot nothing.
     """
 
-    def __init__(self, env: HexapodBatchEnv, cfg: object | None = None) -> None:
+    def __init__(self, env: HexapodBatchEnv, cfg: object | None = None,
+                 privileged: bool = False) -> None:
         self.env = env
+        self.with_privileged = privileged
         self.num_envs = env.num
         self.num_actions = ACTION_DIM
         self.max_episode_length = env.max_episode_steps
@@ -29,8 +31,10 @@ class RslVecEnv(VecEnv):
         self.episode_length_buf = torch.from_numpy(env.episode_steps)
 
     def _obs(self, obs: np.ndarray) -> TensorDict:
-        tensor = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).clone()
-        return TensorDict({'policy': tensor}, batch_size=[self.num_envs])
+        groups = {'policy': torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).clone()}
+        if self.with_privileged:
+            groups['privileged'] = torch.from_numpy(self.env.privileged())
+        return TensorDict(groups, batch_size=[self.num_envs])
 
     def get_observations(self) -> TensorDict:
         return self._obs(self.env._observe())
