@@ -278,10 +278,10 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # stage-1 policy leaned on it (its speed ratio fell from 0.71 to 0.30 without it).
     # k = 50 leaves the last ~600 updates of stage 1 prior-free (weight < 1e-3).
     # Policy v6: 40 % of the commands move along one axis only (an operator's commands).
-    # Policy v6: 1500 stage-1 updates (v5: 2000) to fit the 90 min budget with mirror
-    # augmentation, so DecAP k = 35 keeps the last ~500 updates prior-free as k = 50 did.
+    # Policy v6: 1200 stage-1 updates (v5: 2000) to fit the session's budget with mirror
+    # augmentation, so DecAP k = 28 keeps the last ~400 updates prior-free (weight < 1e-3).
     stage1_env = dataclasses.replace(
-        EnvConfig(), decap=DecapConfig(k=35.0),
+        EnvConfig(), decap=DecapConfig(k=28.0),
         commands=dataclasses.replace(CommandConfig(), single_axis_prob=0.4))
     # Policy v6: six curriculum levels, so the stairs tiles have the 36 mm rise of the
     # ascent course (0, 12, ..., 60 mm).
@@ -291,7 +291,7 @@ def default_config(smoke: bool = False) -> TrainConfig:
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
     # Policy v6: left-right symmetry (mirror augmentation doubles every mini-batch, so two
     # epochs cost what four did) and a privileged critic (training/README.md).
-    stage1_ppo = PPOConfig(max_iterations=1500, num_learning_epochs=2, symmetry='augment',
+    stage1_ppo = PPOConfig(max_iterations=1200, num_learning_epochs=2, symmetry='augment',
                            privileged_critic=True)
     stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=700)
     if smoke:
