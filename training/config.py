@@ -278,8 +278,9 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # stage-1 policy leaned on it (its speed ratio fell from 0.71 to 0.30 without it).
     # k = 50 leaves the last ~600 updates of stage 1 prior-free (weight < 1e-3).
     # Policy v6: 40 % of the commands move along one axis only (an operator's commands).
-    # Policy v6: 1200 stage-1 updates (v5: 2000) to fit the session's budget with mirror
-    # augmentation, so DecAP k = 28 keeps the last ~400 updates prior-free (weight < 1e-3).
+    # Policy v6: 900 stage-1 updates (v5: 2000) to fit the session's budget with mirror
+    # augmentation; DecAP k = 28 brings the prior under 1e-3 at update 800 (chosen for a
+    # 1200-update stage, cut to 900 while training: this VM took 4.2 s per update).
     stage1_env = dataclasses.replace(
         EnvConfig(), decap=DecapConfig(k=28.0),
         commands=dataclasses.replace(CommandConfig(), single_axis_prob=0.4))
@@ -291,9 +292,9 @@ def default_config(smoke: bool = False) -> TrainConfig:
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
     # Policy v6: left-right symmetry (mirror augmentation doubles every mini-batch, so two
     # epochs cost what four did) and a privileged critic (training/README.md).
-    stage1_ppo = PPOConfig(max_iterations=1200, num_learning_epochs=2, symmetry='augment',
+    stage1_ppo = PPOConfig(max_iterations=900, num_learning_epochs=2, symmetry='augment',
                            privileged_critic=True)
-    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=700)
+    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=600)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
