@@ -15,7 +15,7 @@ import subprocess
 import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
 
-#: Executables documented in DESIGN.md §3 and the README (package -> executables).
+#: Executables documented in docs/design.md §3 and the README (package -> executables).
 DOCUMENTED: dict[str, tuple[str, ...]] = {
     'hexapod_sim_bridge': ('sim_bridge',),
     'hexapod_policy': ('policy_node',),

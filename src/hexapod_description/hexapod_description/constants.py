@@ -1,6 +1,6 @@
 """Robot constants shared by every package: names, order, geometry, limits, default pose.
 
-This module is the single source of truth for the numbers in DESIGN.md §3 and §8. It
+This module is the single source of truth for the numbers in docs/design.md §3 and §8. It
 imports numpy only, so kinematics, observation and protocol code can use it without
 rclpy. Every 18-vector in the project is leg-major in ``LEG_NAMES`` x ``JOINT_KINDS``.
 

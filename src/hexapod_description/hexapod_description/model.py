@@ -1,7 +1,7 @@
 """Load the hexapod's MuJoCo model and resolve its named parts (shared model API).
 
 Every package that simulates the robot codes against this module: ``load_model`` gives
-a compiled scene, ``ModelIds`` the addresses of the DESIGN.md names in the order of
+a compiled scene, ``ModelIds`` the addresses of the docs/design.md §3 names in the order of
 ``constants.JOINT_NAMES`` / ``constants.LEG_NAMES``, looked up by name so the MJCF may
 change without silently breaking callers. Imports mujoco and numpy, no rclpy.
 """
@@ -41,7 +41,7 @@ _PACKAGE = 'hexapod_description'
 
 
 class ModelContractError(LookupError):
-    """The model lacks a DESIGN.md name, or the named element has the wrong kind."""
+    """The model lacks a docs/design.md §3 name, or the named element has the wrong kind."""
 
 
 @dataclass(frozen=True)
@@ -241,7 +241,7 @@ def _frozen(values) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class ModelIds:
-    """Ids and addresses of the DESIGN.md names; arrays in JOINT_NAMES / LEG_NAMES order.
+    """Ids and addresses of the docs/design.md §3 names; arrays in JOINT_NAMES / LEG_NAMES order.
 
     The arrays are read-only: one instance is shared by every caller of a model.
     """

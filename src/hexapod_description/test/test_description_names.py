@@ -1,4 +1,4 @@
-"""Every DESIGN.md name exists in the MJCF, and ModelIds resolves them in order."""
+"""Every docs/design.md §3 name exists in the MJCF, and ModelIds resolves them in order."""
 
 from __future__ import annotations
 

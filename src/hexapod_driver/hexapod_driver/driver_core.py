@@ -3,7 +3,7 @@
 :class:`DriverCore` owns a :class:`~hexapod_driver.bus.DxlBus`, the joint map and the
 servo model. The node calls :meth:`DriverCore.cycle` at the control rate from its I/O
 thread and hands it the commands it receives; tests drive it directly with an
-emulator and a fake clock. Safety states follow DESIGN.md §7:
+emulator and a fake clock. Safety states follow docs/design.md §7:
 
 * ``standby``: torque off, no fault (after configure, after a reboot).
 * ``active``: torque on; the latest command is applied every cycle. Until the first

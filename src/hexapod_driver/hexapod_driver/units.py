@@ -99,7 +99,7 @@ class ServoModel:
         return np.rint(amps / self.current_unit).astype(np.int64)
 
 
-#: Built-in models. XM430-W350 is the project default (DESIGN.md §8).
+#: Built-in models. XM430-W350 is the project default (docs/design.md §8).
 BUILTIN_MODELS: dict[str, ServoModel] = {m.name: m for m in (
     ServoModel('XM430-W350', model_number=1020, stall_torque=4.1, stall_current=2.3,
                current_limit_max=1193),

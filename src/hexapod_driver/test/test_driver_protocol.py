@@ -170,7 +170,7 @@ def test_hardware_error_bits_are_named() -> None:
 
 
 def test_control_table_matches_design_addresses() -> None:
-    """DESIGN.md §8 addresses and sizes."""
+    """docs/design.md §8 addresses and sizes."""
     table = {name: (item.address, item.size) for name, item in p.X_SERIES.items()}
     assert table['operating_mode'] == (11, 1)
     assert table['return_delay_time'] == (9, 1)

@@ -7,7 +7,7 @@ The sensor streams ``*v1,v2,...\\r\\n`` lines. Which values a line carries is se
 ``<soX n>`` commands; the values always come in the sensor's fixed block order below,
 whatever order the commands were sent in. A command is answered by ``<ok>`` (the reply can
 land between data lines, since the stream does not stop for a command). Settings are kept in
-the sensor's non-volatile memory. Sources: DESIGN.md §8; E2BOX EBIMU command usage in
+the sensor's non-volatile memory. Sources: docs/design.md §8; E2BOX EBIMU command usage in
 public drivers (see the package README).
 """
 
@@ -52,7 +52,7 @@ BLOCKS: tuple[Block, ...] = (
     Block('timestamp', 1, 'sots', on=1, off=0),
 )
 BLOCK_BY_NAME: dict[str, Block] = {b.name: b for b in BLOCKS}
-#: The field set of DESIGN.md §8: ``*qz,qy,qx,qw,gx,gy,gz,ax,ay,az``.
+#: The field set of docs/design.md §8: ``*qz,qy,qx,qw,gx,gy,gz,ax,ay,az``.
 DEFAULT_FIELDS: tuple[str, ...] = ('quaternion', 'gyro', 'accel')
 #: Output mode command: 1 = ASCII (the only mode this package reads).
 ASCII_MODE_COMMAND = '<soc1>'

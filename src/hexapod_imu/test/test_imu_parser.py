@@ -14,7 +14,7 @@ from hexapod_imu.parser import (DEG_TO_RAD, STANDARD_GRAVITY, AxisRemap, DropRea
                                 LineAssembler, LineParser, ParserConfig, ParserConfigError,
                                 RemapError, total_drops)
 
-#: DESIGN.md §8 layout: qz, qy, qx, qw, gx, gy, gz (deg/s), ax, ay, az (g).
+#: docs/design.md §8 layout: qz, qy, qx, qw, gx, gy, gz (deg/s), ax, ay, az (g).
 LINE = b'*-0.0885,0.3304,0.2432,0.9077,1.20,-0.45,0.33,-0.643,0.383,0.663\r\n'
 BODY = LINE[1:-2]
 

@@ -1,4 +1,4 @@
-"""The 65-dim policy observation (DESIGN.md §4): layout, scales, clip and training noise.
+"""The 65-dim policy observation (docs/design.md §4): layout, scales, clip and training noise.
 
 This is the one module that both training and ``policy_node`` build observations with,
 so the two cannot drift apart. It imports numpy and the robot constants only (no rclpy,

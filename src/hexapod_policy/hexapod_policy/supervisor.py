@@ -1,4 +1,4 @@
-"""Safety supervisor of DESIGN.md §7: standby / active / safe, pure and clock-free.
+"""Safety supervisor of docs/design.md §7: standby / active / safe, pure and clock-free.
 
 Every method takes the current time as an argument (seconds on any monotonic-enough
 clock: the node's ROS clock, sim time, or a number in a test), so the state machine is

@@ -3,7 +3,7 @@
 The phase ``phi`` is a fraction of a gait cycle in ``[0, 1)``, one per robot (batch-first).
 Leg ``i`` is at phase ``(phi + LEG_PHASE_OFFSET[i]) mod 1``; it is in stance for the first
 ``duty`` of its cycle and in swing for the rest. The observation carries
-``(sin 2 pi phi, cos 2 pi phi)`` (DESIGN.md §4, slice 63:65).
+``(sin 2 pi phi, cos 2 pi phi)`` (docs/design.md §4, slice 63:65).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Every foot follows, in the body frame,
 
     p(t) = p_nom + w g(phi) + e_z h_eff k(phi),   w = -(v_lin + [-y_i wz, x_i wz, 0])
 
-where ``w`` is the stance velocity of DESIGN.md §5 at the nominal foothold ``(x_i, y_i)``,
+where ``w`` is the stance velocity of docs/design.md §5 at the nominal foothold ``(x_i, y_i)``,
 ``g`` the signed distance travelled along it (seconds of travel at ``w``) and ``k`` the
 lift profile. In stance ``g = T_st (u - 1/2)``, ``k = 0`` (``u`` in [0, 1) the stance
 progress: the segment is centred on the foothold at mid-stance). In swing the foot

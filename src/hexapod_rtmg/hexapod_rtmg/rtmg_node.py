@@ -5,7 +5,7 @@ good ``cmd_vel`` (a stale one becomes the zero command, which stands still on th
 default pose), advances the gait on the node clock (so ``use_sim_time`` works) and
 publishes the joint references with their analytic velocities as feed-forward.
 
-Safety states (DESIGN.md §7, as they apply to a position commander): ``standby`` and
+Safety states (docs/design.md §7, as they apply to a position commander): ``standby`` and
 ``safe`` publish nothing, so the driver or the simulator falls back to its own hold or
 damping; ``active`` publishes. ``~/enable`` (std_srvs/Trigger) goes to ``active`` from
 either, ``~/stop`` goes to ``safe`` from any state, and a reference the generator cannot
@@ -74,7 +74,7 @@ def twist_to_command(msg: Twist) -> np.ndarray:
     """``(3,)`` command (vx, vy, wz) of a Twist; ``ValueError`` if any field is not finite.
 
     Every field is checked, the unused ones too: a message with a NaN anywhere is
-    malformed and rejected whole (DESIGN.md §3).
+    malformed and rejected whole (docs/design.md §3).
     """
     fields = (msg.linear.x, msg.linear.y, msg.linear.z,
               msg.angular.x, msg.angular.y, msg.angular.z)

@@ -40,7 +40,7 @@ def _global_phase_for(leg: int, leg_phase: np.ndarray) -> np.ndarray:
 
 
 def _stance_velocity(cmd: np.ndarray, feet: np.ndarray = HOME_FOOT_POS_BODY) -> np.ndarray:
-    """DESIGN.md §5: ``-(v_lin + [-y_i wz, x_i wz, 0])`` per robot and leg."""
+    """docs/design.md §5: ``-(v_lin + [-y_i wz, x_i wz, 0])`` per robot and leg."""
     vx, vy, wz = (cmd[:, i:i + 1] for i in range(3))
     return -np.stack([vx - feet[:, 1] * wz, vy + feet[:, 0] * wz,
                       np.zeros((cmd.shape[0], NUM_LEGS))], axis=-1)

@@ -1,7 +1,7 @@
 """Validation of joint command messages, shared by the sim bridge and its tests.
 
 A command arrives as the fields of a ``sensor_msgs/JointState`` (``name`` plus the
-``position``/``velocity``/``effort`` arrays). DESIGN.md §3: a message that names an
+``position``/``velocity``/``effort`` arrays). docs/design.md §3: a message that names an
 unknown joint, has mismatched array lengths or holds a non-finite value is rejected
 whole and never applied. This module also rejects duplicate names and a message that
 leaves joints out, because a partial torque vector has no safe meaning (the missing

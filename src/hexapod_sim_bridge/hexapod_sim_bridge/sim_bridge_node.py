@@ -1,10 +1,11 @@
 """``sim_bridge``: the MuJoCo robot, speaking exactly the topics of driver_node + imu_node.
 
 A thin rclpy layer over :class:`hexapod_sim_bridge.sim_core.SimCore`. Topics (relative
-names, DESIGN.md §3): publishes ``joint_states`` and ``imu/data`` (sensor-data QoS) every
-control period, ``sim/odom`` (ground truth, evaluation only), ``diagnostics`` (1 Hz) and,
-in lockstep mode, ``/clock``; subscribes ``joint_effort_cmd`` and ``joint_position_cmd``
-(reliable, depth 1). Services ``~/reset`` (std_srvs/Trigger) and ``~/pause``
+names, docs/design.md §3): publishes ``joint_states`` and ``imu/data`` (sensor-data QoS)
+every control period, ``sim/odom`` (ground truth, evaluation only), ``diagnostics`` (1 Hz)
+and, on sim time, ``/clock``; subscribes ``joint_effort_cmd`` and ``joint_position_cmd``
+(reliable, depth 1) and ``sim/push`` (geometry_msgs/Vector3, a torso kick in m/s, world
+frame; evaluation only). Services ``~/reset`` (std_srvs/Trigger) and ``~/pause``
 (std_srvs/SetBool).
 
 Time: ``mode: realtime`` steps one period per tick of a wall-clock (steady) timer;

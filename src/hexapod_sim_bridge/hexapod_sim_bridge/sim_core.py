@@ -13,7 +13,7 @@ advances one control period (``control_period / timestep`` physics steps):
   physics step's torque when ``torque_speed_envelope`` is on, as on the real servo;
 * watchdog: when no command arrives for ``command_timeout_periods`` periods the joints
   get damping torques ``-damping_kd * qd`` for ``damping_periods`` periods, then zero
-  torque, like the real driver's safe state (DESIGN.md §7). A new command re-arms it.
+  torque, like the real driver's safe state (docs/design.md §7). A new command re-arms it.
 
 Sensor read-out is in JOINT_NAMES order and in the units of the real nodes; noise, bias,
 resolution and latency come from :mod:`hexapod_sim_bridge.sensors`. An optional
