@@ -1,8 +1,10 @@
 """One policy step from the latest sensor state to a torque command, without ROS.
 
 ``policy_node`` is a thin layer over :class:`PolicyController`; so are the tests and the
-no-ROS deployment check (``hexapod_policy.sim_check``) that run the shipped ONNX on the
-sim bridge's physics. What must match training step for step lives here and only here:
+no-ROS deployment checks that run the shipped ONNX on the sim bridge's physics: the
+parity tests (``tests/test_deploy_parity.py``) and the no-ROS reference run of
+``make sim`` (``hexapod_bringup.reference``). What must match training step for step
+lives here and only here:
 
 * the gait clock starts at phase 0 on the first step and advances one control period per
   step (a late step does not make it skip ahead of the body it describes);
