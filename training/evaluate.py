@@ -27,6 +27,8 @@ from training.export import contract_for
 from training.rewards import RewardConfig
 
 LOG = logging.getLogger('training.evaluate')
+SHIPPED = (pathlib.Path(__file__).resolve().parents[1] / 'src' / 'hexapod_policy'
+           / 'hexapod_policy' / 'models' / 'policy.onnx')
 
 
 def eval_env_config(terrain: str, episodes: int, episode_s: float, rough_height: float,
@@ -96,10 +98,36 @@ def evaluate(model: pathlib.Path, terrain: str = 'flat', episodes: int = 20,
     }
 
 
+def _sweep(model: pathlib.Path, out_dir: pathlib.Path, quick: bool) -> int:
+    from training.sweep import run_sweep, write
+    from training.tracking import onnx_policy
+
+    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())), quick=quick)
+    report['model'] = str(model)
+    path = write(report, out_dir, title=model.name)
+    for name in ('nominal', 'randomized', 'rough'):
+        r = report[name]
+        ratios = ' '.join(f"{k} {v['ratio']:.2f}" for k, v in r['per_axis'].items())
+        LOG.info('%s: %d/%d points within tolerance, ratios %s, yaw drift %.3f rad/s, '
+                 'mirror worst %.1f%%, falls %d, stalls %d', name, r['points_within_mean'],
+                 r['points'], ratios, r['yaw_drift_max'], 100 * r['mirror_worst'], r['falls'],
+                 r['stalls'])
+    verdicts = [f'{k} {"PASS" if v else "FAIL"}' for k, v in report['criteria'].items()]
+    LOG.info('criteria: %s', ', '.join(verdicts))
+    LOG.info('wrote %s and tracking.png (%.0f s)', path, report['wall_s'])
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='python -m training.evaluate', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('model', type=pathlib.Path)
+    parser.add_argument('model', type=pathlib.Path, nargs='?', default=SHIPPED,
+                        help='ONNX policy (default: the shipped one)')
+    parser.add_argument('--sweep', action='store_true',
+                        help='the command-tracking sweep of make eval (training.sweep): '
+                        'tracking.json and tracking.png in --out-dir')
+    parser.add_argument('--quick', action='store_true', help='a cheaper sweep (3 robots, 6 s)')
+    parser.add_argument('--out-dir', type=pathlib.Path, default=pathlib.Path('out/eval'))
     parser.add_argument('--terrains', nargs='+', default=['flat', 'rough'],
                         choices=['flat', 'rough'])
     parser.add_argument('--episodes', type=int, default=20)
@@ -109,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', type=pathlib.Path, default=None)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(name)s: %(message)s')
+    if args.sweep:
+        return _sweep(args.model, args.out_dir, args.quick)
     results = {t: evaluate(args.model, t, args.episodes, args.episode_s,
                            rough_height=args.rough_height, seed=args.seed)
                for t in args.terrains}

@@ -16,8 +16,8 @@ import onnx
 import onnxruntime as ort
 import torch
 
-from hexapod_description.constants import TORQUE_LIMIT
-from hexapod_policy.contract import PolicyContract, write_metadata
+from hexapod_description.constants import SERVO_NO_LOAD_SPEED, TORQUE_LIMIT
+from hexapod_policy.contract import PolicyContract, TrainedFor, write_metadata
 from hexapod_policy.observation import OBS_DIM
 from hexapod_rtmg.params import RtmgParams
 from training.config import EnvConfig
@@ -34,9 +34,21 @@ def contract_for(env: EnvConfig, rtmg: RtmgParams | None = None) -> PolicyContra
                                 control_period=env.control_dt, gait_period=gait)
 
 
+def trained_for(env: EnvConfig) -> TrainedFor:
+    """The command range and servo model a policy trained with ``env`` expects."""
+    c = env.commands
+    vx, vy, wz = (float(max(abs(lo), abs(hi)))
+                  for lo, hi in (c.vx_range, c.vy_range, c.wz_range))
+    return TrainedFor(command_limit=(vx, vy, wz),
+                      stall_torque=float(env.torque_limit), no_load_speed=SERVO_NO_LOAD_SPEED,
+                      torque_speed_envelope=bool(env.torque_speed_limit))
+
+
 def export_actor(actor: torch.nn.Module, path: pathlib.Path, contract: PolicyContract,
-                 extra: Mapping[str, object] | None = None) -> pathlib.Path:
-    """Write ``actor`` (an rsl-rl MLPModel) to ``path`` with the contract metadata."""
+                 extra: Mapping[str, object] | None = None,
+                 limits: TrainedFor | None = None) -> pathlib.Path:
+    """Write ``actor`` (an rsl-rl MLPModel) to ``path`` with the contract metadata
+    (and, with ``limits``, the command range and servo model it was trained for)."""
     module = actor.as_onnx(verbose=False).to('cpu').eval()
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.onnx.export(module, (torch.zeros(1, OBS_DIM),), str(path), export_params=True,
@@ -44,7 +56,8 @@ def export_actor(actor: torch.nn.Module, path: pathlib.Path, contract: PolicyCon
                       dynamo=False)
     proto = onnx.load(str(path))
     write_metadata(proto, contract,
-                   {f'training.{k}': json.dumps(v) for k, v in (extra or {}).items()})
+                   {f'training.{k}': json.dumps(v) for k, v in (extra or {}).items()},
+                   trained_for=limits)
     onnx.checker.check_model(proto)
     onnx.save(proto, str(path))
     return path

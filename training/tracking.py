@@ -55,7 +55,7 @@ class TrackingResult:
 
 
 def eval_config(num: int, hold_s: float, *, terrain: str = 'flat', rough_height: float = 0.05,
-                randomized: bool = False, noise: bool = False,
+                terrain_seed: int = 0, randomized: bool = False, noise: bool = False,
                 base: EnvConfig | None = None) -> EnvConfig:
     """An environment that holds one command per robot: no DecAP, no pushes."""
     base = base or EnvConfig()
@@ -67,7 +67,8 @@ def eval_config(num: int, hold_s: float, *, terrain: str = 'flat', rough_height:
         randomization=rand if randomized else dataclasses.replace(rand, enabled=False),
         commands=dataclasses.replace(base.commands, resample_s=hold_s + 2.0),
         terrain=TerrainConfig(kind='flat' if terrain == 'flat' else 'rough',
-                              rough_height=(rough_height, rough_height), curriculum_levels=1))
+                              rough_height=(rough_height, rough_height), curriculum_levels=1,
+                              seed=terrain_seed))
 
 
 def _stalled(speed: np.ndarray, target: np.ndarray, fraction: float, steps: int) -> np.ndarray:
@@ -83,13 +84,13 @@ def _stalled(speed: np.ndarray, target: np.ndarray, fraction: float, steps: int)
 
 def hold_commands(policy: PolicyFn, commands: np.ndarray, *, hold_s: float = 10.0,
                   settle_s: float = 2.0, terrain: str = 'flat', rough_height: float = 0.05,
-                  randomized: bool = False, noise: bool = False, seed: int = 0,
-                  stall_fraction: float = 0.2, stall_s: float = 2.0,
+                  terrain_seed: int = 0, randomized: bool = False, noise: bool = False,
+                  seed: int = 0, stall_fraction: float = 0.2, stall_s: float = 2.0,
                   base: EnvConfig | None = None) -> TrackingResult:
     """Hold ``commands`` (M, 3), one robot each, for ``hold_s``; measure the tracking."""
     commands = np.asarray(commands, dtype=np.float64).reshape(-1, 3)
     cfg = eval_config(len(commands), hold_s, terrain=terrain, rough_height=rough_height,
-                      randomized=randomized, noise=noise, base=base)
+                      terrain_seed=terrain_seed, randomized=randomized, noise=noise, base=base)
     env = HexapodBatchEnv(cfg, RewardConfig(weights={}), seed=seed)
     env.episode_steps[:] = 0
     env.command[:] = commands

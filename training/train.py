@@ -27,9 +27,12 @@ import sys
 import time
 
 import numpy as np
+import onnx
 
-from training.config import StageConfig, TrainConfig, default_config
-from training.export import EXPORT_TOLERANCE, contract_for, export_actor, max_export_error
+from hexapod_policy.contract import TrainedFor
+from training.config import EnvConfig, StageConfig, TrainConfig, default_config
+from training.export import (EXPORT_TOLERANCE, contract_for, export_actor, max_export_error,
+                             trained_for)
 
 LOG = logging.getLogger('training')
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -104,6 +107,38 @@ def plot_curves(run_dir: pathlib.Path, names: list[str]) -> None:
         plt.close(fig)
 
 
+def _metadata(path: pathlib.Path) -> dict[str, str]:
+    return {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+
+
+def export_stage(runner, stage: StageConfig, onnx_path: pathlib.Path, revision: str,
+                 seed: int) -> None:
+    """Write a stage's ONNX with the contract and what it was trained for."""
+    export_actor(runner.alg.get_policy(), onnx_path, contract_for(stage.env),
+                 {'stage': stage.name, 'iterations': runner.iteration,
+                  'revision': revision, 'seed': seed}, limits=trained_for(stage.env))
+
+
+def reexport(config: TrainConfig, run_dir: pathlib.Path, revision: str) -> pathlib.Path:
+    """Export the last stage's final checkpoint again with the current contract code (a
+    run trained before a contract key existed ships with it; the weights are the same)."""
+    from training.runner import StageRunner
+
+    index = len(config.stages) - 1
+    stage = config.stages[index]
+    runner = StageRunner(stage, run_dir, config.seed + index)
+    runner.load(run_dir / stage.name / 'final.pt')
+    onnx_path = run_dir / stage.name / 'policy.onnx'
+    trained_rev = json.loads(_metadata(onnx_path).get('training.revision',
+                                                      json.dumps(revision)))
+    export_stage(runner, stage, onnx_path, trained_rev, config.seed)
+    error = max_export_error(runner.alg.get_policy(), onnx_path)
+    if error > EXPORT_TOLERANCE:
+        raise RuntimeError(f'{onnx_path}: torch and onnxruntime differ by {error:.2e}')
+    LOG.info('re-exported %s (revision %s) with the current contract', onnx_path, trained_rev)
+    return onnx_path
+
+
 def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path,
               revision: str) -> dict:
     """Train (or resume, or skip) stage ``index``; export its ONNX; return its summary."""
@@ -127,9 +162,7 @@ def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path,
         runner.load(init, weights_only=True)
     summary = runner.train()
     onnx_path = stage_dir / 'policy.onnx'
-    export_actor(runner.alg.get_policy(), onnx_path, contract_for(stage.env),
-                 {'stage': stage.name, 'iterations': runner.iteration,
-                  'revision': revision, 'seed': config.seed})
+    export_stage(runner, stage, onnx_path, revision, config.seed)
     summary['export_max_abs_error'] = max_export_error(runner.alg.get_policy(), onnx_path)
     if summary['export_max_abs_error'] > EXPORT_TOLERANCE:
         raise RuntimeError(f'{onnx_path}: torch and onnxruntime differ by '
@@ -141,14 +174,34 @@ def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path,
     return summary
 
 
+def sweep_headline(model: pathlib.Path) -> dict:
+    """The command-tracking sweep of ``make eval`` (out/eval/), its headline figures."""
+    from training.sweep import run_sweep, write
+    from training.tracking import onnx_policy
+
+    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())))
+    report['model'] = str(model)
+    write(report, REPO / 'out' / 'eval', title=model.name)
+    keep = ('points', 'points_within_mean', 'points_within_every_robot', 'yaw_drift_max',
+            'mirror_worst', 'falls', 'stalls')
+    return {'criteria': report['criteria'], **{
+        name: {**{k: report[name][k] for k in keep},
+               'ratio': {a: v['ratio'] for a, v in report[name]['per_axis'].items()}}
+        for name in ('nominal', 'randomized', 'rough')}}
+
+
 def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: str,
          episodes: int, revision: str) -> pathlib.Path:
     """Evaluate the last stage's policy and install it with its sidecar."""
     from training.evaluate import evaluate
 
     final = run_dir / config.stages[-1].name / 'policy.onnx'
+    reexported = TrainedFor.from_metadata(_metadata(final)) is None
+    if reexported:
+        reexport(config, run_dir, revision)
     evaluation = {t: {k: v for k, v in evaluate(final, t, episodes).items()
                       if k != 'per_episode'} for t in ('flat', 'rough')}
+    evaluation['sweep'] = sweep_headline(final)
     SHIP_DIR.mkdir(parents=True, exist_ok=True)
     target = SHIP_DIR / 'policy.onnx'
     shutil.copyfile(final, target)
@@ -156,7 +209,7 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
         'command': command, 'seed': config.seed, 'revision': revision,
         'trained_at': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         'training_wall_s': {k: v.get('wall_s') for k, v in summaries.items()},
-        'stages': summaries, 'evaluation': evaluation,
+        'stages': summaries, 'evaluation': evaluation, 'reexported': reexported,
         'config': dataclasses.asdict(config),
     }
     (SHIP_DIR / 'policy.json').write_text(json.dumps(sidecar, indent=2, default=str) + '\n')

@@ -48,6 +48,12 @@ METADATA_KEYS: tuple[str, ...] = (
     KEY_LAYOUT_VERSION, KEY_JOINT_NAMES, KEY_DEFAULT_JOINT_POS, KEY_OBS_SCALE,
     KEY_TORQUE_LIMIT, KEY_OBS_CLIP, KEY_ACTION_SCALE, KEY_CONTROL_PERIOD, KEY_GAIT_PERIOD)
 
+#: Optional keys (policy v6 on): what the policy was trained for, read by ``policy_node``
+#: instead of its parameters. A file without them keeps working with the parameters.
+KEY_COMMAND_LIMIT = _PREFIX + 'command_limit'
+KEY_SERVO_MODEL = _PREFIX + 'servo_model'
+TRAINED_FOR_KEYS: tuple[str, ...] = (KEY_COMMAND_LIMIT, KEY_SERVO_MODEL)
+
 #: Relative tolerance of float comparisons (training may round through float32).
 RTOL = 1e-6
 ATOL = 1e-9
@@ -136,13 +142,85 @@ class PolicyContract:
         return {key: json.dumps(value) for key, value in values.items()}
 
 
+@dataclasses.dataclass(frozen=True)
+class TrainedFor:
+    """What a policy was trained for, beyond the contract it must match exactly.
+
+    ``command_limit`` is the largest |vx|, |vy|, |wz| of the training commands (the node
+    clamps commands to it); the servo model is the torque path training simulated:
+    ``tau = clip(action_scale * a, +-torque_limit)``, then, when ``torque_speed_envelope``,
+    clipped to ``[clip(stall * (-1 - qd / w0), -stall, 0), clip(stall * (1 - qd / w0),
+    0, stall)]`` with ``stall = stall_torque`` and ``w0 = no_load_speed``.
+    """
+
+    command_limit: tuple[float, float, float]  #: m/s, m/s, rad/s
+    stall_torque: float  #: N m
+    no_load_speed: float  #: rad/s
+    torque_speed_envelope: bool  #: the envelope was applied in training
+
+    def __post_init__(self) -> None:
+        values = (*self.command_limit, self.stall_torque, self.no_load_speed)
+        if len(self.command_limit) != 3 or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise ValueError(f'trained-for values must be finite numbers: {self}')
+        if min(self.command_limit) < 0.0 or self.stall_torque <= 0.0 or self.no_load_speed <= 0:
+            raise ValueError(f'command limits must be >= 0 and the servo model > 0: {self}')
+
+    def to_metadata(self) -> dict[str, str]:
+        """The optional ``metadata_props`` entries (key -> JSON string)."""
+        return {
+            KEY_COMMAND_LIMIT: json.dumps({'vx': float(self.command_limit[0]),
+                                           'vy': float(self.command_limit[1]),
+                                           'wz': float(self.command_limit[2])}),
+            KEY_SERVO_MODEL: json.dumps({'stall_torque': float(self.stall_torque),
+                                         'no_load_speed': float(self.no_load_speed),
+                                         'torque_speed_envelope':
+                                             bool(self.torque_speed_envelope)}),
+        }
+
+    @classmethod
+    def from_metadata(cls, metadata: Mapping[str, str]) -> 'TrainedFor | None':
+        """Read the optional keys; None when the file has neither (an older policy).
+
+        Raises:
+            ContractError: one key without the other, or a malformed value.
+        """
+        present = [k for k in TRAINED_FOR_KEYS if k in metadata]
+        if not present:
+            return None
+        problems: list[str] = []
+        if len(present) != len(TRAINED_FOR_KEYS):
+            problems.append(f'metadata has {present} but not '
+                            f'{sorted(set(TRAINED_FOR_KEYS) - set(present))}')
+            raise ContractError(problems)
+        limit = _decode(metadata, KEY_COMMAND_LIMIT, problems)
+        servo = _decode(metadata, KEY_SERVO_MODEL, problems)
+        try:
+            result = cls(command_limit=(float(limit['vx']), float(limit['vy']),
+                                        float(limit['wz'])),
+                         stall_torque=float(servo['stall_torque']),
+                         no_load_speed=float(servo['no_load_speed']),
+                         torque_speed_envelope=bool(servo['torque_speed_envelope']))
+        except (TypeError, KeyError, ValueError) as exc:
+            problems.append(f"metadata '{KEY_COMMAND_LIMIT}'/'{KEY_SERVO_MODEL}' malformed "
+                            f'({exc!r}): {metadata.get(KEY_COMMAND_LIMIT)!r}, '
+                            f'{metadata.get(KEY_SERVO_MODEL)!r}')
+            raise ContractError(problems) from exc
+        if problems:
+            raise ContractError(problems)
+        return result
+
+
 def write_metadata(model: Any, contract: PolicyContract,
-                   extra: Mapping[str, str] | None = None) -> Any:
+                   extra: Mapping[str, str] | None = None,
+                   trained_for: TrainedFor | None = None) -> Any:
     """Write ``contract`` (and optional free-form ``extra`` entries) into an onnx.ModelProto.
 
     Existing entries with the same keys are replaced; others are kept. Returns ``model``.
     """
     entries = dict(contract.to_metadata())
+    if trained_for is not None:
+        entries.update(trained_for.to_metadata())
     if extra:
         clash = set(extra) & set(entries)
         if clash:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexapod_description.actuator import torque_speed_limit
-from hexapod_description.constants import NUM_JOINTS
+from hexapod_description.constants import NUM_JOINTS, SERVO_NO_LOAD_SPEED
 from hexapod_policy.observation import build_observation
 from hexapod_policy.runner import InferenceStatus, PolicyRunner
 from hexapod_rtmg.gait import GaitClock
@@ -36,15 +36,22 @@ class PolicyController:
         gait_period: gait cycle of the RTMG the policy was trained with (s).
         torque_limit: per-joint torque clip (N m), scalar or (18,).
         torque_speed_limit: apply the servo's torque-speed envelope to the torque.
+        stall_torque: the envelope's torque at rest (N m); None: ``torque_limit``.
+        no_load_speed: the envelope's zero-torque speed (rad/s).
     """
 
     def __init__(self, runner: PolicyRunner, control_period: float, gait_period: float,
-                 torque_limit: float | np.ndarray, torque_speed_limit: bool = True) -> None:
+                 torque_limit: float | np.ndarray, torque_speed_limit: bool = True,
+                 stall_torque: float | np.ndarray | None = None,
+                 no_load_speed: float = SERVO_NO_LOAD_SPEED) -> None:
         self.runner = runner
         self.control_period = float(control_period)
         self.gait = GaitClock(gait_period, 1)
         self.torque_limit = np.asarray(torque_limit, dtype=np.float64)
         self.torque_speed_limit = torque_speed_limit
+        self.stall_torque = (self.torque_limit if stall_torque is None
+                             else np.asarray(stall_torque, dtype=np.float64))
+        self.no_load_speed = float(no_load_speed)
         self.prev_tau = np.zeros((1, NUM_JOINTS))  #: what the last step sent (N m)
         self._running = False
 
@@ -76,6 +83,6 @@ class PolicyController:
         if status is InferenceStatus.OK:
             if self.torque_speed_limit:
                 self.runner.tau[:] = torque_speed_limit(self.runner.tau, qd[0],
-                                                        self.torque_limit)
+                                                        self.stall_torque, self.no_load_speed)
             self.prev_tau[0] = self.runner.tau
         return status

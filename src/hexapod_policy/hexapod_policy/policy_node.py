@@ -35,10 +35,12 @@ from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
+from hexapod_description.constants import (JOINT_INDEX, JOINT_NAMES, NUM_JOINTS,
+                                           SERVO_NO_LOAD_SPEED)
 from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
 from hexapod_policy.config import PARAMETERS, ConfigError, NodeConfig, usage
-from hexapod_policy.contract import ContractError
+from hexapod_policy.contract import (KEY_COMMAND_LIMIT, KEY_SERVO_MODEL, ContractError,
+                                     TrainedFor)
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.observation import quat_to_projected_gravity
 from hexapod_policy.runner import InferenceStatus, ModelError, PolicyRunner
@@ -118,8 +120,14 @@ class PolicyNode(Node):
         self.runner = PolicyRunner(cfg.model_path, cfg.contract(), cfg.inference_threads)
         now = self._now_s()
         self.supervisor = Supervisor(cfg.supervisor(), now)
-        self.controller = PolicyController(self.runner, cfg.control_period, cfg.gait_period,
-                                           cfg.torque_limit, cfg.torque_speed_limit)
+        self.trained_for = TrainedFor.from_metadata(self.runner.info.metadata)
+        cmd_limit, envelope = self._trained_for_limits(cfg)
+        self.controller = PolicyController(
+            self.runner, cfg.control_period, cfg.gait_period, cfg.torque_limit, envelope,
+            stall_torque=(None if self.trained_for is None
+                          else np.minimum(self.trained_for.stall_torque, cfg.torque_limit)),
+            no_load_speed=(SERVO_NO_LOAD_SPEED if self.trained_for is None
+                           else self.trained_for.no_load_speed))
         # Latest valid inputs, (1, n) rows as the batch-first observation module wants.
         self._q = np.zeros((1, NUM_JOINTS))
         self._qd = np.zeros((1, NUM_JOINTS))
@@ -128,7 +136,7 @@ class PolicyNode(Node):
         self._gravity = np.zeros((1, 3))
         self._cmd = np.zeros((1, 3))
         self._zero_cmd = np.zeros((1, 3))
-        self._cmd_limit = np.asarray(cfg.max_cmd_vel)
+        self._cmd_limit = cmd_limit
         self._damping = np.zeros(NUM_JOINTS)
         self._torque_limit = np.asarray(cfg.torque_limit)
         self._last_trigger_stamp: float | None = None
@@ -178,6 +186,33 @@ class PolicyNode(Node):
         self.get_logger().info(
             f'policy {self.runner.source} loaded; {cfg.loop_trigger}-driven at '
             f'{1.0 / cfg.control_period:.0f} Hz, autostart={cfg.autostart}, state standby')
+
+    def _trained_for_limits(self, cfg: NodeConfig) -> tuple[np.ndarray, bool]:
+        """Command clamp and envelope switch: the model's own, else the parameters."""
+        log = self.get_logger()
+        param_limit = np.asarray(cfg.max_cmd_vel, dtype=np.float64)
+        trained = self.trained_for
+        if trained is None:
+            self._trained_for_source = 'parameters (the model predates hexapod.command_limit)'
+            log.warning(f'{self.runner.source} has no {KEY_COMMAND_LIMIT} / {KEY_SERVO_MODEL} '
+                        f'metadata (trained before policy v6): command clamp max_cmd_vel '
+                        f'{param_limit.tolist()}, envelope torque_speed_limit='
+                        f'{cfg.torque_speed_limit} with the default servo model')
+            return param_limit, cfg.torque_speed_limit
+        model_limit = np.asarray(trained.command_limit, dtype=np.float64)
+        limit = np.minimum(model_limit, param_limit)
+        self._trained_for_source = 'model metadata'
+        if np.any(limit < model_limit):
+            log.info(f'max_cmd_vel {param_limit.tolist()} is tighter than the trained '
+                     f'command range {model_limit.tolist()}: clamping to {limit.tolist()}')
+        envelope = trained.torque_speed_envelope and cfg.torque_speed_limit
+        if trained.torque_speed_envelope and not cfg.torque_speed_limit:
+            log.warning('torque_speed_limit is false: the policy was trained through the '
+                        'torque-speed envelope, which this node will not apply')
+        log.info(f'trained for commands up to {model_limit.tolist()}, servo stall '
+                 f'{trained.stall_torque} N m, no-load {trained.no_load_speed:.3f} rad/s, '
+                 f'envelope {envelope}')
+        return limit, envelope
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -428,6 +463,8 @@ class PolicyNode(Node):
             'missed_deadlines': str(self.missed_deadlines),
             'steps': str(self.steps),
             'cmd_vel_fresh': str(sup.command_fresh(now)).lower(),
+            'command_limit': ' '.join(f'{v:.3f}' for v in self._cmd_limit),
+            'limits_from': self._trained_for_source,
             'last_rejection': self.last_rejection,
             'model': self.runner.source,
         }
