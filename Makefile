@@ -49,12 +49,12 @@ bootstrap: $(STAMP_VENV)
 build: $(STAMP_BUILD)
 
 lint: $(STAMP_VENV)
-	$(VENV)/bin/flake8 --max-line-length 99 src training tests benchmarks
+	$(VENV)/bin/flake8 --max-line-length 99 src training benchmarks
 
 test: export ROS_DOMAIN_ID ?= 61
 test: $(STAMP_BUILD) $(STAMP_TRAIN) lint
 	$(ENV)
-	python -m pytest src tests
+	python -m pytest src
 
 sim: export ROS_DOMAIN_ID ?= 62
 sim: $(STAMP_BUILD)

@@ -14,6 +14,9 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    # colcon test picks pytest (not unittest) from the test extra; colcon.meta passes
+    # --timeout, which needs pytest-timeout.
+    extras_require={'test': ['pytest', 'pytest-timeout']},
     zip_safe=True,
     maintainer='Hexapod torque-RL maintainers',
     maintainer_email='maintainers@hexapod-torque-rl.org',

@@ -3,7 +3,7 @@
 * Every relative Markdown link in the top README, ``docs/*.md``, the package READMEs and
   ``training/README.md`` points at a file (or folder) that exists; a ``#fragment`` must
   name a heading of the target Markdown file (GitHub's anchor rules).
-* Nothing under ``src/``, ``tests/``, ``training/``, ``benchmarks/``, and no README, refers
+* Nothing under ``src/``, ``training/``, ``benchmarks/``, and no README, refers
   to the upper-case design file that lived outside the repository: the contract is
   ``docs/design.md`` (cite it as ``docs/design.md §N``).
 
@@ -20,7 +20,9 @@ import urllib.parse
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from workspace_root import REPO_ROOT
+
+ROOT = REPO_ROOT
 DESIGN = ROOT / 'docs' / 'design.md'
 
 #: The Markdown files whose links are checked.
@@ -29,7 +31,7 @@ LINKED_DOCS = sorted({ROOT / 'README.md', ROOT / 'training' / 'README.md',
 
 #: The old name, as a word: ``DESIGN.md``, and ``DESIGN §7`` / ``DESIGN names`` alike.
 OLD_DESIGN = re.compile(r'\bDESIGN(?:\.md)?\b')
-SCANNED_TREES = ('src', 'tests', 'training', 'benchmarks')
+SCANNED_TREES = ('src', 'training', 'benchmarks')
 TEXT_SUFFIXES = {'.py', '.md', '.rst', '.txt', '.xml', '.yaml', '.yml', '.cfg', '.toml',
                  '.ini', '.json', '.service', '.sh', '.urdf'}
 SKIPPED_DIRS = {'__pycache__', '.pytest_cache', '.hypothesis', 'build', 'install', 'log'}
@@ -39,7 +41,7 @@ SKIPPED_DIRS = {'__pycache__', '.pytest_cache', '.hypothesis', 'build', 'install
 PENDING: frozenset[tuple[str, str]] = frozenset({
     ('src/hexapod_policy/hexapod_policy/contract.py',
      '"""The ONNX policy contract (DESIGN.md §4): tensor names and shapes plus metadata keys.'),
-    ('tests/test_training_rewards.py',
+    ('src/hexapod_integration_tests/test/test_training_rewards.py',
      '# DESIGN.md §5: the prior falls to 1 % near t = 45,800 policy steps.'),
     ('training/config.py',
      'DESIGN.md §6 (paper §4): stage 1 on flat ground with DecAP and the imitation rewards,'),

@@ -18,10 +18,13 @@ from hexapod_policy.config import default_model_path
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.runner import PolicyRunner
 from hexapod_sim_bridge.sim_core import SimConfig, SimCore
-from training.config import (CommandConfig, DecapConfig, EnvConfig, RandomizationConfig,
-                             RewardConfig)
-from training.env import HexapodBatchEnv
-from training.export import contract_for
+
+pytest.importorskip('torch')  # training.export (the deployed contract) needs torch
+
+from training.config import (CommandConfig, DecapConfig, EnvConfig,  # noqa: E402
+                             RandomizationConfig, RewardConfig)
+from training.env import HexapodBatchEnv  # noqa: E402
+from training.export import contract_for  # noqa: E402
 
 COMMAND = (0.1, 0.0, 0.0)
 

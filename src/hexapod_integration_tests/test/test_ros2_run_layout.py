@@ -15,6 +15,8 @@ import subprocess
 import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
 
+from workspace_root import REPO_ROOT
+
 #: Executables documented in docs/design.md §3 and the README (package -> executables).
 DOCUMENTED: dict[str, tuple[str, ...]] = {
     'hexapod_sim_bridge': ('sim_bridge',),
@@ -25,7 +27,7 @@ DOCUMENTED: dict[str, tuple[str, ...]] = {
     'hexapod_bringup': ('bringup', 'teleop_keyboard', 'run_sim', 'run_stairs'),
 }
 PAIRS = [(pkg, exe) for pkg, exes in DOCUMENTED.items() for exe in exes]
-WORKSPACE = pathlib.Path(__file__).resolve().parents[1]
+WORKSPACE = REPO_ROOT
 
 
 def _executable(package: str, name: str) -> pathlib.Path:

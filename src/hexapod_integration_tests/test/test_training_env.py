@@ -74,6 +74,7 @@ def test_training_observation_is_the_policy_node_module() -> None:
 
 def test_smoke_training_of_both_stages_exports_a_policy_the_node_accepts(
         tmp_path: pathlib.Path) -> None:
+    pytest.importorskip('torch')  # training.train exports with torch
     from training.train import main
 
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
@@ -91,6 +92,7 @@ def test_smoke_training_of_both_stages_exports_a_policy_the_node_accepts(
 
 
 def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -> None:
+    pytest.importorskip('torch')  # training.train exports with torch
     from training.train import StageConfigMismatch, check_stage_config, main
 
     stage = default_config(smoke=True).stages[1]

@@ -1,0 +1,1 @@
+"""Cross-package and whole-graph tests of the hexapod stack; the tests live in ``test/``."""
