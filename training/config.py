@@ -277,12 +277,12 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # k = 100 the prior still weighs 0.008 after 2000 x 24 steps, and the first shipped
     # stage-1 policy leaned on it (its speed ratio fell from 0.71 to 0.30 without it).
     # k = 50 leaves the last ~600 updates of stage 1 prior-free (weight < 1e-3).
-    # Policy v6: 40 % of the commands move along one axis only (an operator's commands).
-    # Policy v6: 900 stage-1 updates (v5: 2000) to fit the session's budget with mirror
-    # augmentation; DecAP k = 28 brings the prior under 1e-3 at update 800 (chosen for a
-    # 1200-update stage, cut to 900 while training: this VM took 4.2 s per update).
+    # Policy v6 (attempt b): stage 1 keeps v5's dynamics (DecAP k = 50, 2000 updates, 4
+    # epochs): attempt a (k = 28, 900 updates, 2 epochs with mirror augmentation) stood
+    # still once the prior faded (training/README.md). 40 % of the commands move along one
+    # axis only (an operator's commands).
     stage1_env = dataclasses.replace(
-        EnvConfig(), decap=DecapConfig(k=28.0),
+        EnvConfig(), decap=DecapConfig(k=50.0),
         commands=dataclasses.replace(CommandConfig(), single_axis_prob=0.4))
     # Policy v6: six curriculum levels, so the stairs tiles have the 36 mm rise of the
     # ascent course (0, 12, ..., 60 mm).
@@ -290,11 +290,11 @@ def default_config(smoke: bool = False) -> TrainConfig:
         stage1_env, decap=DecapConfig(enabled=False),
         terrain=TerrainConfig(kind='mixed', curriculum_levels=6),
         randomization=dataclasses.replace(RandomizationConfig(), push_interval_s=8.0))
-    # Policy v6: left-right symmetry (mirror augmentation doubles every mini-batch, so two
-    # epochs cost what four did) and a privileged critic (training/README.md).
-    stage1_ppo = PPOConfig(max_iterations=900, num_learning_epochs=2, symmetry='augment',
-                           privileged_critic=True)
-    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=600)
+    # Policy v6: a privileged critic in both stages; left-right mirror augmentation in
+    # stage 2, where the walking gait is final (it doubles every mini-batch).
+    stage1_ppo = PPOConfig(privileged_critic=True)
+    stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1000,
+                                     symmetry='augment')
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
