@@ -19,7 +19,8 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from hexapod_policy.contract import INPUT_NAME, OUTPUT_NAME, PolicyContract, write_metadata
+from hexapod_policy.contract import (INPUT_NAME, OUTPUT_NAME, PolicyContract, TrainedFor,
+                                     write_metadata)
 from hexapod_policy.observation import ACTION_DIM, OBS_DIM
 
 #: Opset and IR version every onnxruntime >= 1.16 runs.
@@ -48,10 +49,12 @@ def make_model(nodes: Sequence[onnx.NodeProto], initializers: Sequence[onnx.Tens
 
 def with_metadata(model: onnx.ModelProto, contract: PolicyContract | None = DEFAULT_CONTRACT,
                   overrides: Mapping[str, str] | None = None,
-                  drop: Sequence[str] = ()) -> onnx.ModelProto:
-    """Write ``contract`` into ``model``, then replace ``overrides`` and delete ``drop`` keys."""
+                  drop: Sequence[str] = (),
+                  trained_for: TrainedFor | None = None) -> onnx.ModelProto:
+    """Write ``contract`` (and ``trained_for``) into ``model``, then replace ``overrides``
+    and delete ``drop`` keys."""
     if contract is not None:
-        write_metadata(model, contract)
+        write_metadata(model, contract, trained_for=trained_for)
     entries = {p.key: p.value for p in model.metadata_props}
     entries.update(overrides or {})
     for key in drop:

@@ -194,3 +194,19 @@ def test_numpy_values_are_written_as_plain_json_numbers():
     model = testing.slice_copy_model([], contract=contract)
     expected = C.PolicyContract.build(action_scale=2.0, torque_limit=[3.0] * NUM_JOINTS)
     assert errors(model, expected) == []
+
+
+def test_trained_for_round_trips_and_is_optional():
+    trained = C.TrainedFor(command_limit=(0.2, 0.1, 0.5), stall_torque=3.8,
+                           no_load_speed=4.5, torque_speed_envelope=True)
+    assert C.TrainedFor.from_metadata(trained.to_metadata()) == trained
+    assert C.TrainedFor.from_metadata(BASE.to_metadata()) is None
+    half = {C.KEY_COMMAND_LIMIT: trained.to_metadata()[C.KEY_COMMAND_LIMIT]}
+    with pytest.raises(C.ContractError, match='servo_model'):
+        C.TrainedFor.from_metadata(half)
+    broken = {**trained.to_metadata(), C.KEY_SERVO_MODEL: '{"stall_torque": 3.8}'}
+    with pytest.raises(C.ContractError, match='malformed'):
+        C.TrainedFor.from_metadata(broken)
+    with pytest.raises(ValueError):
+        C.TrainedFor(command_limit=(0.2, -0.1, 0.5), stall_torque=3.8, no_load_speed=4.5,
+                     torque_speed_envelope=True)

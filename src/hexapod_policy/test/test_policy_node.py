@@ -17,6 +17,7 @@ from policy_test_support import (
 from hexapod_description.constants import (
     DEFAULT_JOINT_POS, JOINT_NAMES, NUM_JOINTS, TORQUE_LIMIT)
 from hexapod_policy import testing
+from hexapod_policy.contract import TrainedFor
 from hexapod_policy.observation import (
     OBS_DIM, SLICE_ANG_VEL, SLICE_CLOCK, SLICE_COMMAND, SLICE_GRAVITY,
     SLICE_JOINT_POS, SLICE_JOINT_VEL, SLICE_PREV_TORQUE)
@@ -182,6 +183,29 @@ def test_stale_cmd_vel_means_zero_command_not_safe(harness):
     robot.advance(0.4)
     assert np.all(robot.latest()[1][:3] == 0.0)
     assert node.supervisor.state is State.ACTIVE
+
+
+def test_the_command_clamp_and_envelope_come_from_the_models_metadata(harness):
+    robot = harness.robot
+    trained = TrainedFor(command_limit=(0.15, 0.04, 0.3), stall_torque=3.0,
+                         no_load_speed=3.5, torque_speed_envelope=True)
+    model = testing.with_metadata(testing.slice_copy_model(range(6, 9)),
+                                  trained_for=trained)
+    node = harness.start_policy(model, autostart=True)
+    assert node.controller.no_load_speed == 3.5
+    assert np.allclose(node.controller.stall_torque, 3.0)
+    robot.cmd = (5.0, -5.0, 5.0)
+    wait_state(node, State.ACTIVE)
+    robot.advance(0.1)
+    assert np.allclose(robot.latest()[1][:3], np.array([0.15, -0.04, 0.3]) * (2.0, 2.0, 0.25),
+                       rtol=1e-5)
+
+
+def test_a_model_without_trained_for_metadata_keeps_the_parameters(harness):
+    node = harness.start_policy(testing.slice_copy_model([]))
+    assert node.trained_for is None
+    assert np.allclose(node._cmd_limit, node.config.max_cmd_vel)
+    assert node.controller.torque_speed_limit is node.config.torque_speed_limit
 
 
 def publish_each(node, name: Input, publisher, msgs) -> None:
