@@ -1,4 +1,10 @@
-"""Optional off-screen video: a GIF of a short run where rendering works, else a clear error."""
+"""Optional off-screen video: a GIF of a short run where rendering works, else a clear error.
+
+A test that constructs a ``mujoco.Renderer`` asks for the workspace conftest's
+``offscreen_rendering`` fixture first: it skips where a child-process probe could not
+render, since a second failed Renderer in one process aborts it
+(test_sim_bridge_video_no_gl.py).
+"""
 
 import numpy as np
 import pytest
@@ -14,7 +20,7 @@ def flat_model():
     return hexmodel.load_model('flat')
 
 
-def test_gif_of_a_short_run(tmp_path, flat_model):
+def test_gif_of_a_short_run(offscreen_rendering, tmp_path, flat_model):
     core = SimCore(SimConfig(), model=flat_model)
     path = tmp_path / 'run.gif'
     try:
@@ -55,14 +61,16 @@ def test_bad_video_options_are_refused(tmp_path, flat_model, kw, match):
         VideoRecorder(flat_model, path, control_period=0.02, **kw)
 
 
-def test_node_writes_its_video_when_destroyed(ros, tmp_path):
+def test_node_writes_its_video_when_destroyed(offscreen_rendering, ros, tmp_path):
     path = tmp_path / 'node.gif'
     try:
         bridge = ros.bridge(mode='lockstep', lockstep_timeout=0.01, video_path=str(path),
                             video_width=64, video_height=48, video_fps=50.0)
     except VideoUnavailableError as err:
         pytest.skip(f'no off-screen rendering here: {err}')
-    ros.spin_until(lambda: bridge.core.steps >= 6)
+    # Software GL renders a frame per step: seconds each on a loaded 2-core machine, so a
+    # deadline that only catches a hang.
+    ros.spin_until(lambda: bridge.core.steps >= 6, deadline_s=300.0)
     ros.nodes.remove(bridge)
     ros.executor.remove_node(bridge)
     bridge.destroy_node()
