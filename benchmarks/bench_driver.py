@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-import processes
+from benchmarks import processes
 
 LOG = logging.getLogger('bench.driver')
 N_CYCLES = 600

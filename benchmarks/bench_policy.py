@@ -8,7 +8,17 @@
   own figure from the arrival of the ``joint_states`` a command used to the publication
   of that command, for both loop triggers (on the timer it is mostly the phase between
   the sensor stream and the timer, 0-20 ms), and for the joint_states trigger the
-  bench's round trip (publish ``joint_states`` -> receive ``joint_effort_cmd``);
+  bench's round trip (publish ``joint_states`` -> receive ``joint_effort_cmd``). The
+  samples carry a strictly increasing ``header.stamp`` from the node clock, as the driver's
+  and the sim bridge's do: the joint_states trigger judges a new sample by its stamp, so
+  unstamped samples would be stepped by the node's watchdog timer instead. A command
+  stepped by a sample carries that sample's stamp, which is how the bench tells the two
+  paths apart (the node counts no steps per trigger): the joint_states figures are taken
+  over sample-answered commands only, and the benchmark fails when fewer than
+  ``MIN_SAMPLE_ANSWERED`` of the active commands answered a sample. The node calls its
+  inputs stale only after ``LATENCY_STALE_PERIODS`` (a sample held up on a busy machine
+  must not end the measurement); should it still go safe, the bench enables it again
+  (``~/enable``) and counts it (``re_enabled``);
 * jitter: the installed ``policy_node`` as its own process on wall time, the period
   between its command stamps, idle and with a busy-loop process on the other core.
 
@@ -20,6 +30,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import pathlib
 import signal
@@ -38,6 +49,13 @@ from hexapod_policy.observation import OBS_DIM, build_observation
 from hexapod_policy.runner import InferenceStatus, PolicyRunner
 
 LOG = logging.getLogger('bench.policy')
+#: With loop_trigger joint_states, at least this share of the active commands must carry
+#: the stamp of a sample the bench sent (the rest were stepped by the watchdog timer).
+MIN_SAMPLE_ANSWERED = 0.5
+#: The latency bench's node calls its inputs stale only after this many periods (1 s, the
+#: node's default is 3): it measures the step path, and a sample held up on a busy
+#: machine must not send the supervisor to safe, where commands are no longer counted.
+LATENCY_STALE_PERIODS = 50.0
 
 
 def _percentiles(samples_s, scale: float = 1e6) -> dict[str, float]:
@@ -89,6 +107,26 @@ def bench_observation(repeats: int = 5000) -> dict:
     return {'single_us': _percentiles(single), 'batch4096_ms': _percentiles(many, 1e3)}
 
 
+class _Stamper:
+    """Strictly increasing header stamps from a node's clock, as the driver stamps."""
+
+    def __init__(self, node) -> None:
+        self._node = node
+        self._last_ns = -1
+
+    def stamp(self, msg) -> int:
+        """Stamp ``msg.header`` with the node clock (at least 1 ns after the last one)."""
+        from builtin_interfaces.msg import Time
+        ns = max(self._node.get_clock().now().nanoseconds, self._last_ns + 1)
+        self._last_ns = ns
+        msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return ns
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 def _sensor_messages(q: np.ndarray):
     from sensor_msgs.msg import Imu, JointState
     js = JointState()
@@ -108,35 +146,58 @@ def bench_latency(model_path: str, trigger: str, seconds: float) -> dict:
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import Imu, JointState
+    from std_srvs.srv import Trigger
 
     from hexapod_policy.policy_node import PolicyNode
 
     rclpy.init()
     policy = PolicyNode(parameter_overrides=[
         Parameter('model_path', value=model_path), Parameter('autostart', value=True),
-        Parameter('loop_trigger', value=trigger)])
+        Parameter('loop_trigger', value=trigger),
+        Parameter('stale_periods', value=LATENCY_STALE_PERIODS)])
     bench = Node('bench_policy_sensors')
     js_pub = bench.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
     imu_pub = bench.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
     js, imu = _sensor_messages(DEFAULT_JOINT_POS)
-    sent: list[float] = []
-    round_trip: list[float] = []
-    internal: list[float] = []
+    stamper = _Stamper(bench)
+    sent: dict[int, float] = {}  # joint_states stamp (ns) -> perf_counter at publication
+    # Per active command, in arrival order: (answered a sample, round trip, node figure).
+    commands: list[tuple[bool, float, float]] = []
 
-    def on_command(_msg: JointState) -> None:
+    def on_command(msg: JointState) -> None:
         now = time.perf_counter()
         if policy.supervisor.state.value == 'active' and sent:
-            round_trip.append(now - sent[-1])
-            internal.append(policy.last_latency_s)
+            sent_at = sent.get(_stamp_ns(msg))
+            commands.append((sent_at is not None,
+                             math.nan if sent_at is None else now - sent_at,
+                             policy.last_latency_s))
 
     def publish() -> None:
+        stamper.stamp(imu)
         imu_pub.publish(imu)
-        sent.append(time.perf_counter())
+        ns = stamper.stamp(js)
+        sent[ns] = time.perf_counter()
         js_pub.publish(js)
+
+    # Should the supervisor still go safe (a stall longer than LATENCY_STALE_PERIODS), the
+    # bench enables the node again, as an operator would, and counts it.
+    enable = bench.create_client(Trigger, f'{policy.get_fully_qualified_name()}/enable')
+    enables: list[bool] = []
+    pending: list = []
+
+    def re_enable() -> None:
+        if pending and not pending[0].done():
+            return
+        pending.clear()
+        if policy.supervisor.state.value == 'safe' and enable.service_is_ready():
+            future = enable.call_async(Trigger.Request())
+            future.add_done_callback(lambda f: enables.append(bool(f.result().success)))
+            pending.append(future)
 
     bench.create_subscription(JointState, 'joint_effort_cmd', on_command,
                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     bench.create_timer(0.02, publish)
+    bench.create_timer(0.25, re_enable)
     executor = SingleThreadedExecutor()
     executor.add_node(policy)
     executor.add_node(bench)
@@ -148,10 +209,25 @@ def bench_latency(model_path: str, trigger: str, seconds: float) -> dict:
     policy.destroy_node()
     bench.destroy_node()
     rclpy.try_shutdown()
-    warm = slice(25, None)  # drop discovery and the first half second
-    figures = {'arrival_to_publish_us': _percentiles(internal[warm])}
-    if trigger == 'joint_states':  # on a timer, a command answers no particular message
-        figures['bench_round_trip_us'] = _percentiles(round_trip[warm])
+    warm = commands[25:]  # drop discovery and the first half second
+    answered = [c for c in warm if c[0]]
+    share = len(answered) / max(len(warm), 1)
+    figures = {'commands': len(warm), 'sample_answered': len(answered),
+               'sample_answered_share': round(share, 4), 're_enabled': sum(enables)}
+    if not warm:
+        raise RuntimeError(f'loop_trigger {trigger}: the node was active for no more than 25 '
+                           f'commands in {seconds:g} s (re-enabled {sum(enables)} times)')
+    if trigger == 'timer':
+        figures['arrival_to_publish_us'] = _percentiles([c[2] for c in warm])
+        return figures
+    if share < MIN_SAMPLE_ANSWERED:
+        raise RuntimeError(
+            f'loop_trigger joint_states: only {len(answered)} of {len(warm)} active commands '
+            f'answered a sample (carry its stamp); the rest were stepped by the watchdog '
+            f'timer, so this would measure the timer path, not the sample-triggered one')
+    # The sample-triggered path only; a watchdog step answers no particular message.
+    figures['arrival_to_publish_us'] = _percentiles([c[2] for c in answered])
+    figures['bench_round_trip_us'] = _percentiles([c[1] for c in answered])
     return figures
 
 
@@ -175,10 +251,13 @@ def bench_jitter(model_path: str, seconds: float, load: bool) -> dict:
     js_pub = bench.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
     imu_pub = bench.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
     js, imu = _sensor_messages(DEFAULT_JOINT_POS)
+    stamper = _Stamper(bench)
     stamps: list[float] = []
 
     def publish() -> None:
+        stamper.stamp(js)
         js_pub.publish(js)
+        stamper.stamp(imu)
         imu_pub.publish(imu)
 
     bench.create_subscription(
@@ -223,7 +302,8 @@ def main(out_dir: pathlib.Path) -> dict:
                               for trigger in ('timer', 'joint_states')}
         figures['jitter'] = {'idle': bench_jitter(path, jitter_s, load=False),
                              'other_core_loaded': bench_jitter(path, jitter_s, load=True)}
-    figures['config'] = {'latency_s': latency_s, 'jitter_s': jitter_s, 'cpus': os.cpu_count()}
+    figures['config'] = {'latency_s': latency_s, 'jitter_s': jitter_s, 'cpus': os.cpu_count(),
+                         'latency_stale_periods': LATENCY_STALE_PERIODS}
     rows = [
         ('inference, PolicyRunner.run (us)', figures['inference']['runner_us']),
         ('inference, session.run (us)', figures['inference']['session_run_us']),
@@ -231,6 +311,9 @@ def main(out_dir: pathlib.Path) -> dict:
         ('observation, 4096 robots (ms)', figures['observation']['batch4096_ms']),
     ]
     for trigger, lat in figures['latency'].items():
+        LOG.info('loop_trigger %s: %d of %d active commands answered a sample (node '
+                 're-enabled %d times)', trigger, lat['sample_answered'], lat['commands'],
+                 lat['re_enabled'])
         rows.append((f'joint_states -> command, {trigger} (us)', lat['arrival_to_publish_us']))
         if 'bench_round_trip_us' in lat:
             rows.append((f'bench round trip, {trigger} (us)', lat['bench_round_trip_us']))

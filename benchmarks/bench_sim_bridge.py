@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-import processes
+from benchmarks import processes
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '14')

@@ -1,14 +1,22 @@
 """Run every ``benchmarks/bench_*.py`` and collect their JSON figures under ``out/bench/``.
 
-A benchmark is a script with a ``main(out_dir: pathlib.Path) -> dict`` function; it
-measures, prints a short table and returns its figures, which are written to
-``out/bench/<name>.json``. Benchmarks are never tests: nothing here asserts a time.
+A benchmark is a module of the ``benchmarks`` package with a
+``main(out_dir: pathlib.Path) -> dict`` function; it measures, prints a short table and
+returns its figures, which are written to ``out/bench/<name>.json``. Benchmarks are never
+tests: nothing here asserts a time.
+
+Every benchmark is imported as ``benchmarks.bench_<name>`` with the repository root on
+``sys.path``, however this script is started (``python benchmarks/run_all.py``, what
+``make bench`` runs, or ``python -m benchmarks.run_all``), so a benchmark imports the
+repository's ``training`` package and the shared helpers (``from benchmarks import
+processes``) the same way. One benchmark on its own: ``python -m benchmarks.bench_<name>``
+from the repository root.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import json
 import logging
 import pathlib
@@ -17,13 +25,14 @@ import time
 
 LOG = logging.getLogger('bench')
 HERE = pathlib.Path(__file__).resolve().parent
+ROOT = HERE.parent
 
 
 def _load(path: pathlib.Path):
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """Import ``benchmarks/<stem>.py`` as ``benchmarks.<stem>``, the repository root on path."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    return importlib.import_module(f'{HERE.name}.{path.stem}')
 
 
 def main(argv: list[str] | None = None) -> int:
