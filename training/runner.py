@@ -214,15 +214,24 @@ class StageRunner:
 
     @staticmethod
     def _append_history(path: pathlib.Path, row: dict) -> None:
-        exists = path.exists()
-        fields = list(row)
-        if exists:
+        """Append ``row``; a key the header lacks (the first ``eval/*`` row) rewrites the
+        file under the extended header, so every column keeps its name."""
+        header: list[str] = []
+        if path.exists():
             with path.open() as f:
-                header = next(csv.reader(f), None)
-            if header is not None:
-                fields = header + [k for k in row if k not in header]
+                header = next(csv.reader(f), [])
+        new = [k for k in row if k not in header]
+        if new and header:
+            with path.open() as f:
+                old_rows = list(csv.reader(f))[1:]
+            header += new
+            with path.open('w', newline='') as f:
+                writer = csv.writer(f)
+                writer.writerow(header)
+                writer.writerows(old_rows)
+        elif new:
+            header = list(row)
+            with path.open('w', newline='') as f:
+                csv.writer(f).writerow(header)
         with path.open('a', newline='') as f:
-            writer = csv.DictWriter(f, fieldnames=fields, extrasaction='ignore')
-            if not exists:
-                writer.writeheader()
-            writer.writerow(row)
+            csv.DictWriter(f, fieldnames=header, extrasaction='ignore').writerow(row)
