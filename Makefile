@@ -23,13 +23,14 @@ export PYTHONDONTWRITEBYTECODE := 1
 # Activate the venv and the colcon install in a recipe.
 ENV := source $(VENV)/bin/activate && source install/setup.bash
 
-.PHONY: help bootstrap build test lint sim bench train stairs clean
+.PHONY: help bootstrap build test lint sim bench train eval stairs clean
 
 help:
 	@echo "make sim    bootstrap, then the simulated robot walking under the shipped policy"
 	@echo "make test   bootstrap, then lint and the whole test suite"
 	@echo "make bench  benchmarks, figures written to out/bench/"
 	@echo "make train  two-stage PPO training (see training/README.md)"
+	@echo "make eval   command-tracking sweep of the shipped policy, out/eval/"
 
 # System libraries, best effort and once per venv: off-screen rendering (the video tests,
 # run_sim --video) needs OSMesa, installed here when we are root with apt-get (the video
@@ -96,6 +97,11 @@ train: export ROS_DOMAIN_ID ?= 64
 train: $(STAMP_BUILD) $(STAMP_TRAIN)
 	$(ENV)
 	python -m training.train $(TRAIN_ARGS)
+
+eval: export ROS_DOMAIN_ID ?= 66
+eval: $(STAMP_BUILD) $(STAMP_TRAIN)
+	$(ENV)
+	python -m training.evaluate --sweep $(EVAL_ARGS)
 
 clean:
 	rm -rf build install log out
