@@ -2,7 +2,7 @@
 
 Every number of a training run lives here; ``make train`` records the whole config in
 the run directory and in the shipped policy's sidecar JSON. Stage 1 and stage 2 follow
-DESIGN.md §6 (paper §4): stage 1 on flat ground with DecAP and the imitation rewards,
+docs/design.md §6 (paper §4): stage 1 on flat ground with DecAP and the imitation rewards,
 stage 2 on rough ground without either, initialised from stage 1.
 """
 
@@ -168,7 +168,7 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 
 @dataclasses.dataclass(frozen=True)
 class RewardConfig:
-    """Reward weights and kernel widths (DESIGN.md §6)."""
+    """Reward weights and kernel widths (docs/design.md §6)."""
 
     weights: Mapping[str, float] = dataclasses.field(
         default_factory=lambda: dict(STAGE1_REWARDS))

@@ -1,4 +1,4 @@
-"""Export a trained actor to the ONNX contract of DESIGN.md §4 and check it.
+"""Export a trained actor to the ONNX contract of docs/design.md §4 and check it.
 
 The file holds the empirical observation normaliser, the MLP and the deterministic
 (mean) action, input ``obs`` [1, 65] float32, output ``actions`` [1, 18], and the contract

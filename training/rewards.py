@@ -1,4 +1,4 @@
-"""Reward terms of DESIGN.md §6 (paper Tables 5 and 6) as small named functions.
+"""Reward terms of docs/design.md §6 (paper Tables 5 and 6) as small named functions.
 
 Each term maps a :class:`RewardState` of N robots to an ``(N,)`` array, positive by
 construction; its weight and sign live in :class:`training.config.RewardConfig`, and the

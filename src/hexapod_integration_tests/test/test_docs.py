@@ -36,23 +36,6 @@ TEXT_SUFFIXES = {'.py', '.md', '.rst', '.txt', '.xml', '.yaml', '.yml', '.cfg', 
                  '.ini', '.json', '.service', '.sh', '.urdf'}
 SKIPPED_DIRS = {'__pycache__', '.pytest_cache', '.hypothesis', 'build', 'install', 'log'}
 
-#: Lines other owners still have to change (path -> stripped line). Remove an entry once
-#: its line cites docs/design.md; ``test_pending_references_are_still_pending`` says when.
-PENDING: frozenset[tuple[str, str]] = frozenset({
-    ('src/hexapod_policy/hexapod_policy/contract.py',
-     '"""The ONNX policy contract (DESIGN.md §4): tensor names and shapes plus metadata keys.'),
-    ('src/hexapod_integration_tests/test/test_training_rewards.py',
-     '# DESIGN.md §5: the prior falls to 1 % near t = 45,800 policy steps.'),
-    ('training/config.py',
-     'DESIGN.md §6 (paper §4): stage 1 on flat ground with DecAP and the imitation rewards,'),
-    ('training/config.py',
-     '"""Reward weights and kernel widths (DESIGN.md §6)."""'),
-    ('training/export.py',
-     '"""Export a trained actor to the ONNX contract of DESIGN.md §4 and check it.'),
-    ('training/rewards.py',
-     '"""Reward terms of DESIGN.md §6 (paper Tables 5 and 6) as small named functions.'),
-})
-
 _FENCE = re.compile(r'^\s*(```|~~~)')
 _CODE_SPAN = re.compile(r'`[^`\n]*`')
 _INLINE_LINK = re.compile(r'!?\[[^\]\n]*\]\(\s*<?([^)\s>]+)>?(?:\s+"[^"]*")?\s*\)')
@@ -173,14 +156,7 @@ def _old_design_references() -> tuple[tuple[str, int, str], ...]:
 
 
 def test_nothing_refers_to_the_old_design_file() -> None:
-    unexpected = [f'{path}:{number}: {line}' for path, number, line in _old_design_references()
-                  if (path, line) not in PENDING]
+    unexpected = [f'{path}:{number}: {line}'
+                  for path, number, line in _old_design_references()]
     assert not unexpected, ('cite docs/design.md (docs/design.md §N in code, a relative link '
                             'in Markdown) instead:\n' + '\n'.join(unexpected))
-
-
-def test_pending_references_are_still_pending() -> None:
-    still = {(path, line) for path, _, line in _old_design_references()}
-    done = sorted(PENDING - still)
-    assert not done, ('these lines no longer cite the old design file; remove them from '
-                      f'PENDING in {_rel(pathlib.Path(__file__).resolve())}: {done}')

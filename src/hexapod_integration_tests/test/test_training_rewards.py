@@ -92,7 +92,7 @@ def test_weights_signs_and_dt_scaling() -> None:
 def test_decap_schedule() -> None:
     assert decap_decay(0, 0.99, 100) == 1.0
     assert decap_decay(100, 0.99, 100) == pytest.approx(0.99)
-    # DESIGN.md §5: the prior falls to 1 % near t = 45,800 policy steps.
+    # docs/design.md §5: the prior falls to 1 % near t = 45,800 policy steps.
     assert decap_decay(45_800, 0.99, 100) == pytest.approx(0.01, rel=0.02)
 
 

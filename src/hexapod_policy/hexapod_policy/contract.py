@@ -1,4 +1,4 @@
-"""The ONNX policy contract (DESIGN.md §4): tensor names and shapes plus metadata keys.
+"""The ONNX policy contract (docs/design.md §4): tensor names and shapes plus metadata keys.
 
 A policy file is only usable by ``policy_node`` if it was trained against the same
 observation layout, joint order, default pose, scales, action scale, torque limits and
