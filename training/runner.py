@@ -228,7 +228,7 @@ class StageRunner:
             with path.open('w', newline='') as f:
                 writer = csv.writer(f)
                 writer.writerow(header)
-                writer.writerows(old_rows)
+                writer.writerows(r + [''] * (len(header) - len(r)) for r in old_rows)
         elif new:
             header = list(row)
             with path.open('w', newline='') as f:

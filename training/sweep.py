@@ -65,8 +65,11 @@ def _mirror_pairs(commands: np.ndarray, achieved: np.ndarray) -> list[dict]:
         for i, c in enumerate(commands):
             if c[axis] <= 0 or np.count_nonzero(c) != 1:
                 continue
-            j = int(np.flatnonzero(np.all(np.isclose(commands, c * np.where(
-                np.arange(3) == axis, -1.0, 1.0)), axis=1))[0])
+            mirror = np.flatnonzero(np.all(np.isclose(commands, c * np.where(
+                np.arange(3) == axis, -1.0, 1.0)), axis=1))
+            if mirror.size == 0:
+                continue
+            j = int(mirror[0])
             a, b = abs(achieved[i, axis]), abs(achieved[j, axis])
             pairs.append({'axis': AXES[axis], 'command': float(c[axis]),
                           'plus': round(float(achieved[i, axis]), 4),

@@ -1,0 +1,126 @@
+"""Command-tracking measurement, the sweep's criteria and the v6 training-env additions."""
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hexapod_description.constants import NUM_JOINTS
+from hexapod_policy.observation import SLICE_JOINT_POS, SLICE_JOINT_VEL
+from training.config import (CommandConfig, EnvConfig, RandomizationConfig, RewardConfig,
+                             default_config)
+from training.env import HexapodBatchEnv
+from training.rewards import RewardState, ang_vel_tracking_fine, lin_vel_tracking_fine
+from training.sweep import criteria, grid, summarise
+from training.symmetry import PRIVILEGED_DIM
+from training.tracking import TrackingResult, hold_commands
+
+SMALL = dataclasses.replace(EnvConfig(), num_envs=8, episode_s=2.0)
+
+
+def _stand(obs: np.ndarray) -> np.ndarray:
+    """A joint PD to the default pose, read from the observation: holds the robot still."""
+    return -50.0 * obs[:, SLICE_JOINT_POS] - 0.5 * obs[:, SLICE_JOINT_VEL] / 0.05
+
+
+def test_single_axis_commands_move_along_one_axis_only() -> None:
+    cfg = dataclasses.replace(SMALL, num_envs=64, commands=dataclasses.replace(
+        CommandConfig(), single_axis_prob=1.0, standing_prob=0.0))
+    env = HexapodBatchEnv(cfg, RewardConfig(weights={}), seed=1)
+    assert np.all(np.count_nonzero(env.command, axis=1) == 1)
+    assert set(np.flatnonzero(env.command)[::1] % 3) == {0, 1, 2}  # every axis drawn
+
+
+def test_a_robot_without_randomisation_has_the_nominal_physics() -> None:
+    rand = dataclasses.replace(RandomizationConfig(), enabled=False)
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, randomization=rand),
+                          RewardConfig(weights={}), seed=2)
+    randomised = HexapodBatchEnv(SMALL, RewardConfig(weights={}), seed=2)
+    for name, nominal in env._nominal.items():
+        np.testing.assert_array_equal(env._dr[name][3], nominal)
+    assert np.all(env.strength == 1.0)
+    assert not np.allclose(randomised._dr['dof_damping'][3], env._nominal['dof_damping'])
+
+
+def test_the_privileged_state_holds_the_true_body_velocity() -> None:
+    env = HexapodBatchEnv(SMALL, RewardConfig(weights={}), seed=3)
+    for _ in range(5):
+        env.step(_stand(env._observe()))
+    priv = env.privileged()
+    assert priv.shape == (SMALL.num_envs, PRIVILEGED_DIM) and np.isfinite(priv).all()
+    np.testing.assert_allclose(priv[:, :3] / 2.0, env.last_lin_body, atol=1e-5)
+
+
+def test_a_robot_that_stands_still_tracks_nothing_and_stalls() -> None:
+    commands = np.array([[0.1, 0.0, 0.0], [0.0, -0.06, 0.0], [0.0, 0.0, 0.3]])
+    result = hold_commands(_stand, commands, hold_s=4.0, settle_s=1.0)
+    assert not result.fell.any()
+    assert np.all(np.abs(result.achieved) < 0.01)
+    assert list(result.stalled) == [True, True, False]  # a pure turn cannot stall
+    assert not result.within().all(axis=1).any()
+
+
+def _perfect(commands: np.ndarray, achieved: np.ndarray | None = None) -> TrackingResult:
+    m = len(commands)
+    return TrackingResult(commands=commands,
+                          achieved=commands.copy() if achieved is None else achieved,
+                          fell=np.zeros(m, bool), stalled=np.zeros(m, bool),
+                          torso_osc=np.zeros(m))
+
+
+def test_the_sweep_criteria_pass_perfect_tracking_and_name_each_failure() -> None:
+    commands = grid()
+    rough = np.array([[0.15, 0.0, 0.0], [0.0, 0.08, 0.0]])
+    good = {'nominal': summarise(_perfect(commands)),
+            'randomized': summarise(_perfect(np.repeat(commands, 2, axis=0)), robots=2),
+            'rough': summarise(_perfect(rough))}
+    assert all(criteria(good).values())
+    veer = commands.copy()
+    veer[:, 2] += 0.02  # a yaw drift of 0.02 rad/s under every command
+    drifting = dict(good, nominal=summarise(_perfect(commands, achieved=veer)))
+    verdict = criteria(drifting)
+    # within the per-point floor of 0.03 rad/s, but not a straight line (0.01 rad/s)
+    assert not verdict['nominal_straight_lines'] and verdict['nominal_every_point_within']
+    lopsided = commands.copy()
+    lopsided[commands[:, 1] > 0, 1] *= 0.8  # strafes left 20 % slower than right
+    verdict = criteria(dict(good, nominal=summarise(_perfect(commands, achieved=lopsided))))
+    assert not verdict['nominal_mirror'] and verdict['nominal_straight_lines']
+
+
+def test_fine_kernels_tell_a_small_shortfall_from_perfect_tracking() -> None:
+    n = 3
+    state = RewardState(**{f.name: np.zeros((n, 3)) for f in dataclasses.fields(RewardState)
+                           if f.name in ('lin_vel', 'ang_vel', 'gravity', 'command')},
+                        **{f.name: None for f in dataclasses.fields(RewardState)
+                           if f.name not in ('lin_vel', 'ang_vel', 'gravity', 'command')})
+    state.command[:] = [0.1, 0.0, 0.3]
+    state.lin_vel[:, 0] = [0.1, 0.09, 0.06]
+    state.ang_vel[:, 2] = [0.3, 0.27, 0.2]
+    cfg = RewardConfig()
+    np.testing.assert_allclose(lin_vel_tracking_fine(state, cfg),
+                               np.exp(-np.array([0.0, 0.01, 0.04]) ** 2 / 0.001))
+    np.testing.assert_allclose(ang_vel_tracking_fine(state, cfg),
+                               np.exp(-np.array([0.0, 0.03, 0.1]) ** 2 / 0.005))
+    assert lin_vel_tracking_fine(state, cfg)[2] < 0.25
+
+
+def test_history_keeps_every_column_when_eval_keys_appear(tmp_path) -> None:
+    pytest.importorskip('torch')
+    from training.runner import StageRunner
+
+    path = tmp_path / 'history.csv'
+    StageRunner._append_history(path, {'iteration': 1, 'loss': 0.5})
+    StageRunner._append_history(path, {'iteration': 2, 'loss': 0.4, 'eval/yaw_drift': 0.01})
+    StageRunner._append_history(path, {'iteration': 3, 'loss': 0.3})
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r['eval/yaw_drift'] for r in rows] == ['', '0.01', '']
+    assert [r['loss'] for r in rows] == ['0.5', '0.4', '0.3']
+
+
+def test_v6_config_mirrors_where_it_says_and_every_stage_logs_tracking() -> None:
+    stages = default_config().stages
+    assert all(s.ppo.eval_interval > 0 and s.ppo.privileged_critic for s in stages)
+    assert {s.ppo.symmetry for s in stages} <= {'none', 'loss', 'augment'}
+    assert NUM_JOINTS == 18
