@@ -124,3 +124,24 @@ def test_v6_config_mirrors_where_it_says_and_every_stage_logs_tracking() -> None
     assert all(s.ppo.eval_interval > 0 and s.ppo.privileged_critic for s in stages)
     assert {s.ppo.symmetry for s in stages} <= {'none', 'loss', 'augment'}
     assert NUM_JOINTS == 18
+
+
+def test_a_parked_run_comes_back_with_its_newest_checkpoint(tmp_path) -> None:
+    from training.park import restore, save
+
+    run = tmp_path / 'run'
+    stage = run / 'stage1'
+    (stage / 'tb').mkdir(parents=True)
+    (run / 'config.json').write_text('{}')
+    for name in ('stage_config.json', 'history.csv', 'model_00050.pt', 'model_00100.pt',
+                 'tb/events'):
+        (stage / name).write_text(name)
+    parked = tmp_path / 'parked'
+    save(run, parked)
+    assert sorted(p.name for p in (parked / 'stage1').iterdir()) == [
+        'history.csv', 'model_00100.pt', 'stage_config.json', 'tb']
+    back = tmp_path / 'back'
+    restore(parked, back)
+    assert (back / 'stage1' / 'model_00100.pt').read_text() == 'model_00100.pt'
+    with pytest.raises(FileExistsError):
+        restore(parked, back)
