@@ -113,6 +113,32 @@ class _Scratch:
               'lift_rate', 'wx', 'wy', 'bx', 'by', 'bz', 'vx', 'vy', 'vz', 'lx', 'ly',
               'lvx', 'lvy', 'tmp', 'tmp2')
 
+    # The planes above, each (N, 6), set by name in __init__.
+    leg_phase: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+    one_s: np.ndarray
+    s_sq: np.ndarray
+    one_sq: np.ndarray
+    travel: np.ndarray
+    rate: np.ndarray
+    lift: np.ndarray
+    lift_rate: np.ndarray
+    wx: np.ndarray
+    wy: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    bz: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    vz: np.ndarray
+    lx: np.ndarray
+    ly: np.ndarray
+    lvx: np.ndarray
+    lvy: np.ndarray
+    tmp: np.ndarray
+    tmp2: np.ndarray
+
     def __init__(self, num: int) -> None:
         self.num = num
         for name in self.PLANES:
