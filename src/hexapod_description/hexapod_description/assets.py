@@ -75,7 +75,11 @@ def _num(*values: float) -> str:
     return ' '.join(out)
 
 
-def _el(parent: ET.Element | None, tag: str, **attrs: object) -> ET.Element:
+#: An attribute value of :func:`_el`: text as is, else numbers joined by spaces.
+_Attr = str | float | Sequence[float] | np.ndarray
+
+
+def _el(parent: ET.Element | None, tag: str, **attrs: _Attr) -> ET.Element:
     """Create an element with string attributes (``class_`` stands for ``class``)."""
     text = {k.rstrip('_'): (v if isinstance(v, str) else _num(*np.ravel(v)))
             for k, v in attrs.items()}
@@ -202,8 +206,8 @@ def robot_mjcf() -> str:
     _el(sensor, 'framequat', name='imu_quat', objtype='site', objname='imu')
     _el(sensor, 'gyro', name='imu_gyro', site='imu')
     _el(sensor, 'accelerometer', name='imu_accel', site='imu')
-    for leg in c.LEG_NAMES:
-        _el(sensor, 'touch', name=f'{leg}_foot_touch', site=f'{leg}_foot')
+    for leg_name in c.LEG_NAMES:
+        _el(sensor, 'touch', name=f'{leg_name}_foot_touch', site=f'{leg_name}_foot')
     keyframe = _el(root, 'keyframe')
     _el(keyframe, 'key', name='home',
         qpos=(0, 0, c.HOME_TORSO_HEIGHT, 1, 0, 0, 0, *c.DEFAULT_JOINT_POS),
@@ -285,7 +289,7 @@ def scene_mjcf(name: str) -> str:
 def _inertial_block(link: ET.Element, model: mujoco.MjModel, body: str) -> None:
     """URDF inertial of MJCF body ``body``: mass, COM and full inertia in the link frame."""
     b = model.body(body)
-    rot = np.zeros(9)
+    rot: np.ndarray = np.zeros(9)
     mujoco.mju_quat2Mat(rot, b.iquat)
     rot = rot.reshape(3, 3)
     inertia = rot @ np.diag(b.inertia) @ rot.T
@@ -297,14 +301,14 @@ def _inertial_block(link: ET.Element, model: mujoco.MjModel, body: str) -> None:
 
 
 def _shape(link: ET.Element, tag: str, xyz: Iterable[float], rpy: Iterable[float],
-           geometry: str, **dims: object) -> None:
+           geometry: str, **dims: _Attr) -> None:
     element = _el(link, tag)
     _el(element, 'origin', xyz=tuple(xyz), rpy=tuple(rpy))
     _el(_el(element, 'geometry'), geometry, **dims)
 
 
 def _visual_and_collision(link: ET.Element, xyz: Iterable[float], rpy: Iterable[float],
-                          geometry: str, **dims: object) -> None:
+                          geometry: str, **dims: _Attr) -> None:
     for tag in ('visual', 'collision'):
         _shape(link, tag, tuple(xyz), tuple(rpy), geometry, **dims)
 
