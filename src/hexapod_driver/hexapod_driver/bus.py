@@ -27,7 +27,8 @@ import numpy as np
 import serial
 from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, BROADCAST_ID,
                            GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler)
-from dynamixel_sdk.protocol2_packet_handler import PKT_ERROR, PKT_ID, PKT_PARAMETER0
+from dynamixel_sdk.protocol2_packet_handler import (PKT_ERROR, PKT_ID, PKT_PARAMETER0,
+                                                    Protocol2PacketHandler)
 
 from . import protocol as p
 from .units import ServoModel
@@ -164,7 +165,7 @@ class DxlBus:
                  baud_rate: int = 1_000_000, latency_timer_ms: float = 1.0,
                  fast_sync_read: bool = True, retries: int = 2,
                  port_factory: Callable[[str], PortHandler] | None = None,
-                 packet_handler: object | None = None) -> None:
+                 packet_handler: Protocol2PacketHandler | None = None) -> None:
         if not ids or len(set(ids)) != len(ids):
             raise ValueError(f'servo IDs must be unique and non-empty, got {list(ids)}')
         self.port_name = port_name
@@ -313,7 +314,8 @@ class DxlBus:
                 raise failures[0][1]
             detail = '; '.join(str(e) for _, e in failures)
             first = failures[0][1]
-            if all(isinstance(e, ServoError) for _, e in failures):
+            if isinstance(first, ServoError) and all(isinstance(e, ServoError)
+                                                     for _, e in failures):
                 raise ServoError(f'{what} refused by IDs {failed}: {detail}', first.dxl_id,
                                  first.error)
             raise CommError(f'{what} failed on IDs {failed}: {detail}', failed)
@@ -452,6 +454,8 @@ class DxlBus:
     def _fast_sync_read_state(self) -> dict[int, tuple[int, bytes]]:
         """Fast Sync Read of the state block: ``{id: (error, data)}``."""
         group, length = self._state_read, p.STATE_BLOCK_LENGTH
+        if group is None:  # never opened (what _call's _require_port would raise)
+            raise PortLostError(f'{self.port_name} is not open')
         result = self._call('fast sync read', lambda _port: group.fastSyncReadTxPacket())
         if result != COMM_SUCCESS:
             raise self._comm_error('fast sync read (tx)', result, self.ids)
@@ -510,7 +514,7 @@ class DxlBus:
             self._writers[name] = writer
         return self._writers[name]
 
-    def sync_write(self, name: str, values: Sequence[int]) -> None:
+    def sync_write(self, name: str, values: Sequence[int] | np.ndarray) -> None:
         """One Sync Write of ``name`` to every servo (``values`` in ID order)."""
         if len(values) != len(self.ids):
             raise ValueError(f'{len(values)} values for {len(self.ids)} servos')

@@ -23,7 +23,7 @@ import enum
 import logging
 import math
 import time
-from typing import Callable, Sequence
+from typing import Callable, Literal, Sequence, overload
 
 import numpy as np
 from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES
@@ -135,6 +135,16 @@ class CycleResult:
     state: SafetyState
     bus_time_s: float
     port_lost: str | None = None
+
+
+@overload
+def parse_joint_command(names: Sequence[str], values: Sequence[float],
+                        field: str, allow_empty: Literal[False] = False) -> np.ndarray: ...
+
+
+@overload
+def parse_joint_command(names: Sequence[str], values: Sequence[float],
+                        field: str, allow_empty: bool) -> np.ndarray | None: ...
 
 
 def parse_joint_command(names: Sequence[str], values: Sequence[float],

@@ -31,6 +31,7 @@ from hexapod_description.ros_spin import init_without_signal_handlers, spin_unti
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -148,7 +149,7 @@ class DriverNode(LifecycleNode):
         self._error = ''  # why the node is unconfigured, when it is for a reason
         self.core: DriverCore | None = None
         self.loop: ControlLoop | None = None
-        self._command_sub = None
+        self._command_sub: Subscription | None = None
         self._port = ''
         self._diag_seen: dict[str, int] = {}  # counters at the previous diagnostics
         self._joint_pub = self.create_publisher(JointState, 'joint_states',
@@ -231,13 +232,19 @@ class DriverNode(LifecycleNode):
         self._lifecycle = 'inactive'
         return TransitionCallbackReturn.SUCCESS
 
+    @property
+    def _core(self) -> DriverCore:
+        """``core`` where the lifecycle guarantees one (after a successful configure)."""
+        assert self.core is not None, 'driver_node is not configured'
+        return self.core
+
     def _fail(self, message: str) -> TransitionCallbackReturn:
         self.get_logger().error(message)
         self._error = message
         return TransitionCallbackReturn.FAILURE
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        core = self.core
+        core = self._core
         with self._lock:
             try:
                 core.arm()
@@ -251,10 +258,10 @@ class DriverNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop_loop()
         with self._lock:
-            if self.core.port_lost:
+            if self._core.port_lost:
                 return TransitionCallbackReturn.ERROR
             try:
-                self.core.disarm()
+                self._core.disarm()
             except BusError as exc:
                 self.get_logger().error(f'deactivate: torque off failed: {exc}')
                 return TransitionCallbackReturn.ERROR
@@ -297,13 +304,13 @@ class DriverNode(LifecycleNode):
 
     def _on_port_lost(self) -> None:
         if self._lifecycle == 'active':
-            self.get_logger().error(f'serial port lost: {self.core.port_lost}')
+            self.get_logger().error(f'serial port lost: {self._core.port_lost}')
             self.trigger_deactivate()
 
     # --- the I/O thread ---------------------------------------------------------------
     def _step(self) -> bool:
         with self._lock:
-            result = self.core.cycle()
+            result = self._core.cycle()
         if result.port_lost:
             self._port_lost_guard.trigger()
             return False
@@ -359,8 +366,9 @@ class DriverNode(LifecycleNode):
     def _diagnostics(self) -> list[DiagnosticStatus]:
         name = self.get_name()  # 'driver_node: bus', the prefix diagnostic consumers match
         main = DiagnosticStatus(name=f'{name}: bus', hardware_id=self._port or 'none')
-        values = {'lifecycle': self._lifecycle, 'port': self._port,
-                  'control_mode': str(self.get_parameter('control_mode').value)}
+        values: dict[str, object] = {
+            'lifecycle': self._lifecycle, 'port': self._port,
+            'control_mode': str(self.get_parameter('control_mode').value)}
         core = self.core
         if core is None or self._lifecycle == 'unconfigured':
             main.level = DiagnosticStatus.ERROR if self._error else DiagnosticStatus.WARN
@@ -426,7 +434,7 @@ class DriverNode(LifecycleNode):
                 or st.bus_stats['fast_failures'] > self._diag_seen.get('fast_failures', 0))
 
     def _servo_statuses(self, name: str, st) -> list[DiagnosticStatus]:
-        core = self.core
+        core = self._core
         out = []
         for joint, dxl_id in zip(core.joints.names, core.joints.id_list):
             status = DiagnosticStatus(name=f'{name}: {joint}',

@@ -36,7 +36,7 @@ import sys
 import threading
 import time
 import tty
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence, TypedDict, Unpack
 
 from . import protocol as p
 from .units import BUILTIN_MODELS, ServoModel, get_model
@@ -71,6 +71,16 @@ class FaultConfig:
             raise ValueError(f'delay_s must be in [0, 5] s, got {self.delay_s}')
         self.missing_ids = frozenset(int(i) for i in self.missing_ids)
         return self
+
+
+class FaultChanges(TypedDict, total=False):
+    """The fields of :class:`FaultConfig` that :meth:`DxlEmulator.set_faults` takes."""
+
+    drop_rate: float
+    corrupt_rate: float
+    delay_s: float
+    missing_ids: frozenset[int]
+    no_fast_sync: bool
 
 
 class EmulatedServo:
@@ -191,7 +201,7 @@ class EmulatedServo:
         if length < 1 or address + length > MEMORY_SIZE:
             return p.StatusError.ACCESS
         items = p.items_covering(address, length)
-        covered = set()
+        covered: set[int] = set()
         for item in items:
             if item.address < address or item.address + item.size > address + length:
                 return p.StatusError.DATA_LENGTH
@@ -352,7 +362,7 @@ class DxlEmulator:
         self.stop()
 
     # --- test / CLI API ---------------------------------------------------------------
-    def set_faults(self, **changes: object) -> FaultConfig:
+    def set_faults(self, **changes: Unpack[FaultChanges]) -> FaultConfig:
         """Change fault settings at run time, e.g. ``set_faults(drop_rate=1.0)``."""
         with self._lock:
             self.faults = dataclasses.replace(self.faults, **changes).validate()
