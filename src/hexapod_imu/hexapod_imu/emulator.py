@@ -215,7 +215,7 @@ class EbimuEmulator:
         self.stop()
 
     # --- plumbing (emulator thread) ----------------------------------------------------
-    def _call(self, fn: Callable[[], None], timeout: float = 5.0) -> None:
+    def _call(self, fn: Callable[[], object], timeout: float = 5.0) -> None:
         """Run ``fn`` on the emulator thread (so no fd is closed under a select)."""
         if self._thread is None or not self._thread.is_alive():
             fn()
@@ -267,6 +267,8 @@ class EbimuEmulator:
         if self.link:
             self.link.unlink(missing_ok=True)
         for fd in (self._master, self._slave):
+            if fd is None:  # both are open while plugged
+                continue
             try:
                 os.close(fd)
             except OSError:
@@ -285,7 +287,7 @@ class EbimuEmulator:
             if self._wake_r in readable:
                 os.read(self._wake_r, 64)
             if self._master is not None and self._master in readable:
-                self._read_commands()
+                self._read_commands(self._master)
             now = self._clock()
             if now >= next_tick:
                 self._tick(now)
@@ -294,9 +296,9 @@ class EbimuEmulator:
                 if next_tick < now:  # fell behind (a loaded machine): skip, never burst
                     next_tick = now + period
 
-    def _read_commands(self) -> None:
+    def _read_commands(self, master: int) -> None:
         try:
-            data = os.read(self._master, 4096)
+            data = os.read(master, 4096)
         except (BlockingIOError, InterruptedError):
             return
         except OSError:  # no reader on the slave side: nothing was sent to us

@@ -255,7 +255,7 @@ class ImuNode(Node):
             return DiagnosticStatus.WARN, f'stale: {since}'
         dropped = sum(drops.values())
         if dropped and dropped > self.settings.warn_drop_fraction * (ok + dropped):
-            worst = max(drops, key=drops.get)
+            worst = max(drops, key=lambda reason: drops[reason])
             return DiagnosticStatus.WARN, (
                 f'{dropped} drops against {ok} good lines (most: {worst})')
         return DiagnosticStatus.OK, 'streaming'

@@ -135,7 +135,7 @@ class ParserConfig:
             object.__setattr__(self, 'fields', protocol.validate_fields(self.fields))
         except protocol.ProtocolError as exc:
             raise ParserConfigError(f'fields: {exc}') from None
-        AxisRemap(tuple(self.axis_remap))  # raises RemapError with the reason
+        AxisRemap(self.axis_remap)  # raises RemapError with the reason
         object.__setattr__(self, 'axis_remap', tuple(self.axis_remap))
         for name, lo, hi in (('quaternion_tolerance', 1e-6, 0.5),
                              ('max_gyro_dps', 1.0, 1e5), ('max_accel_g', 0.5, 1e3)):
