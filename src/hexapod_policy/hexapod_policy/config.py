@@ -159,7 +159,7 @@ class NodeConfig:
         if not (isinstance(prefixes, (list, tuple)) and all(isinstance(x, str) for x in prefixes)):
             problems.append(f'hardware_diagnostic_prefixes must be a list of strings, '
                             f'got {prefixes!r}')
-        if problems:
+        if problems or limit is None or cmd is None:  # a None vector has added a problem
             raise ConfigError('invalid parameters: ' + '; '.join(problems))
         return cls(
             model_path=v['model_path'] or default_model_path(),
@@ -168,7 +168,7 @@ class NodeConfig:
             torque_limit=tuple(float(x) for x in limit),
             torque_speed_limit=bool(v['torque_speed_limit']), autostart=bool(v['autostart']),
             stale_periods=float(v['stale_periods']), cmd_timeout=float(v['cmd_timeout']),
-            max_cmd_vel=tuple(float(x) for x in cmd),
+            max_cmd_vel=(float(cmd[0]), float(cmd[1]), float(cmd[2])),
             fall_gravity_z=float(v['fall_gravity_z']),
             safe_damping_kd=float(v['safe_damping_kd']),
             safe_damping_time=float(v['safe_damping_time']), loop_trigger=v['loop_trigger'],

@@ -355,11 +355,11 @@ def _check_metadata(metadata: Mapping[str, str], expected: PolicyContract,
         (KEY_CONTROL_PERIOD, 'control period', expected.control_period),
         (KEY_GAIT_PERIOD, 'gait period', expected.gait_period),
     )
-    for key, what, want in scalars:
+    for key, what, ref in scalars:
         raw = _decode(metadata, key, problems)
         got = None if raw is None else _number_list(raw, key, None, problems)
-        if got is not None and not math.isclose(float(got), want, rel_tol=RTOL, abs_tol=ATOL):
-            problems.append(f"{what} differs ('{key}'): model {float(got):.6g} != node {want:.6g}")
+        if got is not None and not math.isclose(float(got), ref, rel_tol=RTOL, abs_tol=ATOL):
+            problems.append(f"{what} differs ('{key}'): model {float(got):.6g} != node {ref:.6g}")
 
 
 def validate(info: ModelInfo, expected: PolicyContract, source: str = 'model') -> None:

@@ -18,6 +18,8 @@ lives here and only here:
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from hexapod_description.actuator import torque_speed_limit
@@ -41,8 +43,9 @@ class PolicyController:
     """
 
     def __init__(self, runner: PolicyRunner, control_period: float, gait_period: float,
-                 torque_limit: float | np.ndarray, torque_speed_limit: bool = True,
-                 stall_torque: float | np.ndarray | None = None,
+                 torque_limit: float | Sequence[float] | np.ndarray,
+                 torque_speed_limit: bool = True,
+                 stall_torque: float | Sequence[float] | np.ndarray | None = None,
                  no_load_speed: float = SERVO_NO_LOAD_SPEED) -> None:
         self.runner = runner
         self.control_period = float(control_period)

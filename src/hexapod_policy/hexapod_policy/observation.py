@@ -180,7 +180,7 @@ def quat_rotate_inverse(quat: np.ndarray, vec: np.ndarray,
 
 def _gravity_form() -> np.ndarray:
     """(16, 3) matrix F with ``R(q)^T (0, 0, -1) = vec(q q^T) @ F / |q|^2`` (w, x, y, z)."""
-    form = np.zeros((4, 4, 3))
+    form: np.ndarray = np.zeros((4, 4, 3))
     w, x, y, z = range(4)
     form[w, y, 0] = form[y, w, 0] = 1.0  # 2 (w y - x z)
     form[x, z, 0] = form[z, x, 0] = -1.0

@@ -13,7 +13,7 @@ They satisfy the contract of :mod:`hexapod_policy.contract` or break it on purpo
 from __future__ import annotations
 
 import os
-from typing import Mapping, Sequence
+from typing import Mapping, Sequence, TypedDict, Unpack
 
 import numpy as np
 import onnx
@@ -28,6 +28,15 @@ OPSET = 17
 IR_VERSION = 9
 #: The contract the builders write unless given another (or None for no metadata).
 DEFAULT_CONTRACT = PolicyContract()
+
+
+class ModelShape(TypedDict, total=False):
+    """The keywords of :func:`make_model` that :func:`linear_model` passes on."""
+
+    input_name: str
+    output_name: str
+    batch: int | str
+    out_type: int
 
 
 def make_model(nodes: Sequence[onnx.NodeProto], initializers: Sequence[onnx.TensorProto],
@@ -68,7 +77,7 @@ def with_metadata(model: onnx.ModelProto, contract: PolicyContract | None = DEFA
 
 def linear_model(weight: np.ndarray, bias: np.ndarray | None = None,
                  contract: PolicyContract | None = DEFAULT_CONTRACT,
-                 **shape: int | str) -> onnx.ModelProto:
+                 **shape: Unpack[ModelShape]) -> onnx.ModelProto:
     """``actions = obs @ weight.T + bias`` for ``weight`` (out_dim, in_dim)."""
     weight = np.asarray(weight, dtype=np.float32)
     out_dim, in_dim = weight.shape
