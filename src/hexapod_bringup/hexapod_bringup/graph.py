@@ -18,7 +18,7 @@ import pathlib
 import signal
 import subprocess
 import time
-from typing import Any, Callable, Mapping
+from typing import IO, Any, Callable, Mapping
 
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
@@ -176,8 +176,8 @@ def node_command(node: NodeSpec, namespace: str = '',
 class _Running:
     spec: NodeSpec
     argv: list[str]
-    process: subprocess.Popen | None
-    log_file: Any = None
+    process: subprocess.Popen[bytes]
+    log_file: IO[bytes] | None = None
     respawns: int = 0
 
 
@@ -210,18 +210,18 @@ class GraphRunner:
         self._running: dict[str, _Running] = {}
         self.exit_reason: str | None = None
 
-    def _log_file(self, spec: NodeSpec) -> Any:
+    def _log_file(self, spec: NodeSpec) -> IO[bytes] | None:
         if self.log_dir is None:
             return None
         self.log_dir.mkdir(parents=True, exist_ok=True)
         return open(self.log_dir / f'{spec.name}.log', 'ab')  # closed by stop()
 
-    def _spawn(self, run: _Running) -> None:
+    def _spawn(self, spec: NodeSpec, argv: list[str],
+               out: IO[bytes] | None) -> subprocess.Popen[bytes]:
         env = {**os.environ, **self.graph.env}
-        LOG.info('starting %s: %s', run.spec.name, ' '.join(run.argv))
-        out = run.log_file
-        run.process = subprocess.Popen(
-            run.argv, env=env, stdout=out, stderr=subprocess.STDOUT if out else None,
+        LOG.info('starting %s: %s', spec.name, ' '.join(argv))
+        return subprocess.Popen(
+            argv, env=env, stdout=out, stderr=subprocess.STDOUT if out else None,
             stdin=subprocess.DEVNULL, start_new_session=True)
 
     def start(self) -> None:
@@ -231,9 +231,9 @@ class GraphRunner:
                                  {**self.overrides, **self.node_overrides.get(n.name, {})})
             for n in self.graph.nodes}
         for spec in self.graph.nodes:
-            run = _Running(spec, commands[spec.name], None, self._log_file(spec))
-            self._spawn(run)
-            self._running[spec.name] = run
+            argv, log_file = commands[spec.name], self._log_file(spec)
+            self._running[spec.name] = _Running(spec, argv, self._spawn(spec, argv, log_file),
+                                                log_file)
 
     def poll(self) -> str | None:
         """Check the children once; respawn where allowed. Returns a stop reason or None."""
@@ -245,7 +245,7 @@ class GraphRunner:
                 run.respawns += 1
                 LOG.warning('%s exited with %s; respawn %d/%d', name, code, run.respawns,
                             run.spec.max_respawns)
-                self._spawn(run)
+                run.process = self._spawn(run.spec, run.argv, run.log_file)
                 continue
             if run.spec.required or run.spec.respawn:
                 return f'node {name} exited with code {code}'
@@ -261,17 +261,17 @@ class GraphRunner:
 
     def spin(self, until: Callable[[], bool] | None = None, period: float = 0.2) -> str:
         """Supervise until a node fails, ``until()`` is true, or SIGINT/SIGTERM arrives."""
-        stop = {'reason': None}
+        stop: dict[str, str | None] = {'reason': None}
 
         def _on_signal(signum: int, _frame: Any) -> None:
             stop['reason'] = f'received {signal.Signals(signum).name}'
 
         previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            while stop['reason'] is None:
-                reason = self.poll()
-                if reason is not None:
-                    stop['reason'] = reason
+            while (reason := stop['reason']) is None:
+                failure = self.poll()
+                if failure is not None:
+                    stop['reason'] = failure
                 elif until is not None and until():
                     stop['reason'] = 'done'
                 else:
@@ -279,7 +279,8 @@ class GraphRunner:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-        self.exit_reason = stop['reason']
+        # stop['reason'] again: a signal that came after the loop ended has the last word.
+        self.exit_reason = stop['reason'] or reason
         return self.exit_reason
 
     def stop(self, grace_s: float = 5.0, term_s: float = 2.0) -> dict[str, int | None]:
@@ -300,7 +301,7 @@ class GraphRunner:
             deadline = self._clock() + wait_s
             while self._clock() < deadline and any(r.process.poll() is None for r in pending):
                 time.sleep(0.05)
-        codes = {}
+        codes: dict[str, int | None] = {}
         for run in runs:
             codes[run.spec.name] = run.process.poll()
             if run.log_file is not None:

@@ -54,7 +54,7 @@ def command_at(profile: Sequence[Segment], t: float) -> tuple[float, float, floa
     return (0.0, 0.0, 0.0)
 
 
-def yaw_of(quat_wxyz: Sequence[float]) -> float:
+def yaw_of(quat_wxyz: Sequence[float] | np.ndarray) -> float:
     """Heading (rad) of a unit quaternion (w, x, y, z) about world z."""
     w, x, y, z = quat_wxyz
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -95,12 +95,14 @@ class Recording:
     #: while settling), node, state, reason; empty where nothing reports (no-ROS runs)
     events: list[dict] = dataclasses.field(default_factory=list)
 
-    def append(self, t: float, cmd: Sequence[float], pos: Sequence[float],
-               vel: Sequence[float], up_z: float) -> None:
+    def append(self, t: float, cmd: Sequence[float] | np.ndarray,
+               pos: Sequence[float] | np.ndarray, vel: Sequence[float] | np.ndarray,
+               up_z: float) -> None:
         self.t.append(float(t))
-        self.cmd.append(tuple(float(c) for c in cmd))
-        self.pos.append(tuple(float(p) for p in pos))
-        self.vel.append(tuple(float(v) for v in vel))
+        self.cmd.append((float(cmd[0]), float(cmd[1]), float(cmd[2])))
+        self.pos.append((float(pos[0]), float(pos[1]), float(pos[2])))
+        self.vel.append((float(vel[0]), float(vel[1]), float(vel[2]), float(vel[3]),
+                         float(vel[4])))
         self.up_z.append(float(up_z))
 
 
