@@ -41,7 +41,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
-from hexapod_sim_bridge.commands import (CommandError, parse_effort_command,
+from hexapod_sim_bridge.commands import (CommandError, EffortCommand, parse_effort_command,
                                          parse_position_command)
 from hexapod_sim_bridge.sensors import SensorConfig
 from hexapod_sim_bridge.sim_core import ModelLoadError, PhysicsConfig, SimConfig, SimCore
@@ -226,7 +226,9 @@ class SimBridgeNode(Node):
         self.counts: Counter[str] = Counter()  # accepted/rejected commands, timeouts
         self.last_reject = ''
         self._last_step_wall = time.monotonic()
-        self._diag_mark = (time.monotonic(), self.core.time, Counter(), 0)
+        #: wall time, sim time, counts and divergences at the last diagnostics message
+        self._diag_mark: tuple[float, float, Counter[str], int] = (
+            time.monotonic(), self.core.time, Counter(), 0)
 
         self._pub_joints = self.create_publisher(JointState, 'joint_states',
                                                  qos_profile_sensor_data)
@@ -262,8 +264,8 @@ class SimBridgeNode(Node):
 
     # --- parameters ---------------------------------------------------------------------
 
-    def _declare_parameters(self) -> dict[str, object]:
-        values = {}
+    def _declare_parameters(self) -> dict[str, Any]:
+        values: dict[str, Any] = {}
         for param in PARAMETERS:
             descriptor = ParameterDescriptor(description=param.description, read_only=True)
             values[param.name] = self.declare_parameter(
@@ -352,7 +354,7 @@ class SimBridgeNode(Node):
             self.last_reject = f'joint_{kind}_cmd: {err}'
             self.get_logger().warning(f'rejected {self.last_reject}', throttle_duration_sec=1.0)
             return
-        if kind == 'effort':
+        if isinstance(cmd, EffortCommand):  # kind == 'effort'
             self.core.apply_effort(cmd.effort)
         else:
             self.core.apply_position(cmd.position, cmd.velocity)

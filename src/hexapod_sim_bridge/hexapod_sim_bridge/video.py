@@ -69,12 +69,14 @@ class _Mp4Writer:
              '-s', f'{width}x{height}', '-r', f'{fps:g}', '-i', '-',
              '-pix_fmt', 'yuv420p', '-vcodec', 'libx264', str(path)],
             stdin=subprocess.PIPE)
+        assert self._proc.stdin is not None  # stdin=PIPE: Popen made the pipe
+        self._stdin = self._proc.stdin
 
     def write(self, frame: np.ndarray) -> None:
-        self._proc.stdin.write(np.ascontiguousarray(frame).tobytes())
+        self._stdin.write(np.ascontiguousarray(frame).tobytes())
 
     def close(self) -> None:
-        self._proc.stdin.close()
+        self._stdin.close()
         if self._proc.wait() != 0:
             raise VideoUnavailableError(f'ffmpeg exited with status {self._proc.returncode}')
 
