@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import pathlib
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 import onnx
@@ -21,6 +21,9 @@ from hexapod_policy.contract import PolicyContract, TrainedFor, write_metadata
 from hexapod_policy.observation import OBS_DIM
 from hexapod_rtmg.params import RtmgParams
 from training.config import EnvConfig
+
+if TYPE_CHECKING:
+    from rsl_rl.models import MLPModel
 
 #: Largest allowed |torch - onnxruntime| difference of the exported actions (issue 5).
 EXPORT_TOLERANCE = 1e-5
@@ -44,7 +47,7 @@ def trained_for(env: EnvConfig) -> TrainedFor:
                       torque_speed_envelope=bool(env.torque_speed_limit))
 
 
-def export_actor(actor: torch.nn.Module, path: pathlib.Path, contract: PolicyContract,
+def export_actor(actor: MLPModel, path: pathlib.Path, contract: PolicyContract,
                  extra: Mapping[str, object] | None = None,
                  limits: TrainedFor | None = None) -> pathlib.Path:
     """Write ``actor`` (an rsl-rl MLPModel) to ``path`` with the contract metadata
@@ -63,7 +66,7 @@ def export_actor(actor: torch.nn.Module, path: pathlib.Path, contract: PolicyCon
     return path
 
 
-def max_export_error(actor: torch.nn.Module, path: pathlib.Path, samples: int = 256,
+def max_export_error(actor: MLPModel, path: pathlib.Path, samples: int = 256,
                      seed: int = 0) -> float:
     """Max |torch - onnxruntime| over random observations (deterministic actions)."""
     module = actor.as_onnx(verbose=False).to('cpu').eval()

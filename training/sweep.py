@@ -85,8 +85,10 @@ def summarise(result: TrackingResult, robots: int = 1) -> dict:
     cmds = result.commands.reshape(m, robots, 3)[:, 0]
     per_robot = result.achieved.reshape(m, robots, 3)
     mean = per_robot.mean(axis=1)
-    mean_result = TrackingResult(cmds, mean, result.fell.reshape(m, robots).any(axis=1),
-                                 result.stalled.reshape(m, robots).any(axis=1),
+    # np.asarray: an axis reduction is typed "scalar or array"; here it is an (m,) array.
+    mean_result = TrackingResult(cmds, mean,
+                                 np.asarray(result.fell.reshape(m, robots).any(axis=1)),
+                                 np.asarray(result.stalled.reshape(m, robots).any(axis=1)),
                                  result.torso_osc.reshape(m, robots).mean(axis=1))
     within_mean = mean_result.within().all(axis=1)
     within_each = result.within().all(axis=1).reshape(m, robots)
