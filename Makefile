@@ -72,6 +72,7 @@ build: $(STAMP_BUILD)
 
 lint: $(STAMP_DEV)
 	$(VENV)/bin/flake8 --max-line-length 99 src training benchmarks
+	$(VENV)/bin/mypy
 
 test: export ROS_DOMAIN_ID ?= 61
 test: $(STAMP_BUILD) $(STAMP_TRAIN) lint
