@@ -70,7 +70,7 @@ bootstrap: $(STAMP_VENV)
 
 build: $(STAMP_BUILD)
 
-lint: $(STAMP_DEV)
+lint: $(STAMP_DEV) $(STAMP_TRAIN)
 	$(VENV)/bin/flake8 --max-line-length 99 src training benchmarks
 	$(VENV)/bin/mypy
 
