@@ -2,13 +2,17 @@
 
 Keeps the key layout of the standard teleop_twist_keyboard (not on our registries) and
 publishes geometry_msgs/Twist on ``cmd_vel`` at ``repeat_rate`` Hz, so the 0.5 s stale
-command timeout of the controllers only fires when the teleop itself is gone.
+command timeout of the controllers only fires when the teleop itself is gone. On quit
+(Ctrl-C in the terminal, SIGINT or SIGTERM) it publishes one zero command and waits, up to
+``stop_ack_timeout``, until every subscriber has acknowledged it: exiting right after the
+publish can lose the stop in the DDS writer's queue.
 """
 
 from __future__ import annotations
 
 import os
 import select
+import signal
 import sys
 import termios
 import threading
@@ -18,6 +22,7 @@ import tty
 import rclpy
 from geometry_msgs.msg import Twist
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -28,7 +33,8 @@ USAGE = f"""usage: teleop_keyboard [--ros-args -p speed:=0.1 -p turn:=0.3 ...]
 
 {HELP}
 Parameters: speed, turn (initial m/s, rad/s), max_speed, max_turn, repeat_rate (Hz),
-key_timeout (s without a key before stopping; 0 = never).
+key_timeout (s without a key before stopping; 0 = never), stop_ack_timeout (s to wait on
+quit for the zero command's acknowledgement).
 """
 
 
@@ -52,6 +58,9 @@ class TeleopKeyboard(Node):
                                  max_turn=param('max_turn', 0.5, 'yaw rate clamp (rad/s)'))
         rate = param('repeat_rate', 10.0, 'publication rate of the current command (Hz)')
         self.key_timeout = param('key_timeout', 0.0, 'stop after this long without a key (s)')
+        self.stop_ack_timeout = param('stop_ack_timeout', 2.0,
+                                      'on quit, wait this long for the zero command to be '
+                                      'acknowledged by every subscriber (s)')
         if rate <= 0.0:
             raise ValueError('parameter repeat_rate must be > 0')
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -68,11 +77,20 @@ class TeleopKeyboard(Node):
                 self.get_logger().info(f'currently: speed {self.state.speed:.3f} m/s, '
                                        f'turn {self.state.turn:.3f} rad/s')
 
-    def halt(self) -> None:
-        """Publish a zero command once (on quit), so the robot does not walk on."""
+    def halt(self) -> bool:
+        """Publish a zero command once (on quit), so the robot does not walk on.
+
+        Returns whether every matched subscriber acknowledged it within
+        ``stop_ack_timeout`` (reliable QoS keeps it queued until then).
+        """
         with self._lock:
             self.state.stop()
         self._publish()
+        acked = self.pub.wait_for_all_acked(Duration(seconds=self.stop_ack_timeout))
+        if not acked:
+            self.get_logger().warning(
+                f'the zero command was not acknowledged within {self.stop_ack_timeout:.1f} s')
+        return acked
 
     def _publish(self) -> None:
         with self._lock:
@@ -110,9 +128,12 @@ def main(args: list[str] | None = None) -> int:
     if '-h' in argv or '--help' in argv:
         print(USAGE)
         return 0
-    rclpy.init(args=args)
+    # Our own signal handling: rclpy's would shut the context down before the parting stop.
+    rclpy.init(args=args, signal_handler_options=rclpy.SignalHandlerOptions.NO)
     node = None
     stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = TeleopKeyboard()
         print(HELP, flush=True)
@@ -124,6 +145,8 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         stop.set()
         if node is not None:
             node.destroy_node()

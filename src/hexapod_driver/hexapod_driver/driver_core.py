@@ -23,10 +23,12 @@ import enum
 import logging
 import math
 import time
-from typing import Callable, Literal, Sequence, overload
+from typing import Callable, Sequence
 
 import numpy as np
-from hexapod_description.constants import JOINT_INDEX, JOINT_NAMES
+from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.joint_command import (CommandError, parse_effort_command,
+                                               parse_position_command)
 
 from . import protocol as p
 from .bus import BusError, CommError, DxlBus, PortLostError, ServoConfig, ServoError
@@ -62,10 +64,6 @@ class ControlMode(str, enum.Enum):
 
 class SettingsError(ValueError):
     """A driver setting is out of range (the message names it)."""
-
-
-class CommandError(ValueError):
-    """A command message was rejected whole (unknown joint, lengths, non-finite)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,46 +133,6 @@ class CycleResult:
     state: SafetyState
     bus_time_s: float
     port_lost: str | None = None
-
-
-@overload
-def parse_joint_command(names: Sequence[str], values: Sequence[float],
-                        field: str, allow_empty: Literal[False] = False) -> np.ndarray: ...
-
-
-@overload
-def parse_joint_command(names: Sequence[str], values: Sequence[float],
-                        field: str, allow_empty: bool) -> np.ndarray | None: ...
-
-
-def parse_joint_command(names: Sequence[str], values: Sequence[float],
-                        field: str, allow_empty: bool = False) -> np.ndarray | None:
-    """18-vector in ``JOINT_NAMES`` order from a JointState's ``name`` and ``field``.
-
-    The message must name all 18 joints once (any order); ``values`` must be as long
-    as ``names`` and finite. ``allow_empty``: an empty ``values`` returns None (an
-    optional field such as a velocity feed-forward). Raises :class:`CommandError`.
-    """
-    if allow_empty and len(values) == 0:
-        return None
-    if len(values) != len(names):
-        raise CommandError(f'{len(names)} names but {len(values)} {field} values')
-    unknown = sorted(set(names) - set(JOINT_NAMES))
-    if unknown:
-        raise CommandError(f'unknown joint names {unknown}')
-    if len(set(names)) != len(names):
-        raise CommandError('duplicate joint names')
-    if len(names) != len(JOINT_NAMES):
-        missing = sorted(set(JOINT_NAMES) - set(names))
-        raise CommandError(f'command must name all {len(JOINT_NAMES)} joints; missing '
-                           f'{missing}')
-    out = np.empty(len(JOINT_NAMES))
-    for name, value in zip(names, values):
-        out[JOINT_INDEX[name]] = value
-    if not np.all(np.isfinite(out)):
-        bad = [n for n in JOINT_NAMES if not math.isfinite(out[JOINT_INDEX[n]])]
-        raise CommandError(f'non-finite {field} for {bad}')
-    return out
 
 
 @dataclasses.dataclass
@@ -396,19 +354,23 @@ class DriverCore:
         return latched
 
     # --- commands ---------------------------------------------------------------------
-    def set_command(self, names: Sequence[str], values: Sequence[float],
-                    velocities: Sequence[float] = ()) -> None:
-        """Store a command (effort in torque mode, position otherwise); reject whole."""
-        field = 'effort' if self.mode is ControlMode.TORQUE else 'position'
+    def set_command(self, names: Sequence[str], *, position: Sequence[float] = (),
+                    velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> None:
+        """Store a JointState command (effort in torque mode, position + optional velocity
+        feed-forward otherwise). Every field is checked, even one this mode ignores: a
+        message with a NaN or a mismatched array anywhere is rejected whole (design §3)."""
         try:
-            command = parse_joint_command(names, values, field)
-            velocity = (None if self.mode is ControlMode.TORQUE else
-                        parse_joint_command(names, velocities, 'velocity', allow_empty=True))
+            if self.mode is ControlMode.TORQUE:
+                command = parse_effort_command(names, position, velocity, effort).effort
+                feed_forward = None
+            else:
+                target = parse_position_command(names, position, velocity, effort)
+                command, feed_forward = target.position, target.velocity
         except CommandError as exc:
             self.rejected_commands += 1
             self.last_rejection = str(exc)
             raise
-        self._latest = (command, velocity, self._clock())
+        self._latest = (command, feed_forward, self._clock())
 
     # --- the cycle --------------------------------------------------------------------
     def _joint_reading(self, raw) -> JointReading:

@@ -37,8 +37,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from .bus import BusError, DxlBus, usb_latency_timer_ms
-from .driver_core import (CommandError, ControlMode, DriverCore, DriverSettings,
-                          SafetyState, SettingsError)
+from .driver_core import (CommandError, DriverCore, DriverSettings, SafetyState,
+                          SettingsError)
 from .joint_map import JointMapError, default_joint_map_path, load_joint_map
 from .units import UnitsError, get_model, load_models
 
@@ -330,10 +330,9 @@ class DriverNode(LifecycleNode):
         core = self.core
         if core is None:
             return
-        torque = core.mode is ControlMode.TORQUE
         try:
-            core.set_command(msg.name, msg.effort if torque else msg.position,
-                             () if torque else msg.velocity)
+            core.set_command(msg.name, position=msg.position, velocity=msg.velocity,
+                             effort=msg.effort)
         except CommandError as exc:
             self.get_logger().warning(f'rejected {core.mode.command_topic}: {exc}',
                                       throttle_duration_sec=1.0)

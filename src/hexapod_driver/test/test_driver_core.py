@@ -117,7 +117,7 @@ def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> 
     tau[JOINT_NAMES.index('lm_elbow')] = 3.5  # above its 2.0 N m limit: clipped
     tau[0] = 9.0  # above 3.8: clipped
     order = list(reversed(range(18)))  # names in any order
-    core.set_command([JOINT_NAMES[k] for k in order], [float(tau[k]) for k in order])
+    core.set_command([JOINT_NAMES[k] for k in order], effort=[float(tau[k]) for k in order])
     run(core, clock, 1)
     settle(core)
     actual = goal_currents(emulator)
@@ -140,7 +140,7 @@ def test_positions_velocities_efforts_come_out_in_si_with_offsets(emulator,
     # effort: the emulator's Present Current follows Goal Current in current mode
     core.arm()
     tau = np.linspace(-1.5, 1.5, 18)
-    core.set_command(JOINT_NAMES, tau.tolist())
+    core.set_command(JOINT_NAMES, effort=tau.tolist())
     run(core, clock, 1)
     settle(core)
     reading = read(core, clock)
@@ -173,7 +173,7 @@ def test_stale_command_damps_then_turns_torque_off(emulator, make_core) -> None:
     raw_vel[3] = -200
     for k in range(18):
         emulator.set_item(k + 1, 'present_velocity', int(raw_vel[k]))
-    core.set_command(JOINT_NAMES, [1.0] * 18)
+    core.set_command(JOINT_NAMES, effort=[1.0] * 18)
     run(core, clock, 3)  # 60 ms = 3 periods: still fresh
     assert core.state is SafetyState.ACTIVE
     run(core, clock, 1)  # 80 ms > 3 periods
@@ -185,7 +185,7 @@ def test_stale_command_damps_then_turns_torque_off(emulator, make_core) -> None:
     assert emulator.read_item(1, 'torque_enable') == 1  # still damping
     run(core, clock, 26)  # 0.5 s later
     assert all(emulator.read_item(i, 'torque_enable') == 0 for i in range(1, 19))
-    core.set_command(JOINT_NAMES, [1.0] * 18)  # a late command does not leave safe
+    core.set_command(JOINT_NAMES, effort=[1.0] * 18)  # a late command does not leave safe
     run(core, clock, 2)
     assert core.state is SafetyState.SAFE and not core.torque_enabled
     ok, message = core.request_torque(True)
@@ -197,10 +197,10 @@ def test_stale_command_damps_then_turns_torque_off(emulator, make_core) -> None:
 def test_bus_errors_within_the_window_are_tolerated(emulator, make_core) -> None:
     core, clock = make_core(bus_error_window=5)
     core.arm()
-    core.set_command(JOINT_NAMES, [0.5] * 18)
+    core.set_command(JOINT_NAMES, effort=[0.5] * 18)
     emulator.set_faults(missing_ids=frozenset({7}))
     for _ in range(4):
-        core.set_command(JOINT_NAMES, [0.5] * 18)
+        core.set_command(JOINT_NAMES, effort=[0.5] * 18)
         run(core, clock, 1)
     assert core.state is SafetyState.ACTIVE and core.consecutive_failures == 4
     emulator.clear_faults()
@@ -208,7 +208,7 @@ def test_bus_errors_within_the_window_are_tolerated(emulator, make_core) -> None
     assert core.consecutive_failures == 0 and core.failed_cycles == 4
     emulator.set_faults(missing_ids=frozenset({7}))
     for _ in range(5):
-        core.set_command(JOINT_NAMES, [0.5] * 18)
+        core.set_command(JOINT_NAMES, effort=[0.5] * 18)
         run(core, clock, 1)
     assert core.state is SafetyState.SAFE
     assert 'bus errors' in core.reason and 'lr_base (id 7)' in core.reason
@@ -225,7 +225,7 @@ def test_hardware_error_goes_safe_names_the_bit_and_needs_a_reboot(emulator,
                                                                    make_core) -> None:
     core, clock = make_core(damping_duration_s=0.1)
     core.arm()
-    core.set_command(JOINT_NAMES, [0.2] * 18)
+    core.set_command(JOINT_NAMES, effort=[0.2] * 18)
     emulator.inject_hardware_error(5, 0x20)
     run(core, clock, 1)
     assert core.state is SafetyState.SAFE
@@ -254,22 +254,31 @@ def test_explicit_stop_is_safe_with_damping(emulator, make_core) -> None:
     assert emulator.read_item(9, 'torque_enable') == 0
 
 
-@pytest.mark.parametrize(('names', 'values', 'message'), [
-    (JOINT_NAMES[:17] + ('xx_base',), [0.0] * 18, 'unknown joint'),
-    (JOINT_NAMES, [0.0] * 17, '18 names but 17'),
-    (JOINT_NAMES, [0.0] * 17 + [float('nan')], 'non-finite effort'),
-    (JOINT_NAMES, [0.0] * 17 + [float('inf')], 'non-finite effort'),
-    (JOINT_NAMES[:6], [0.0] * 6, 'must name all 18'),
-    (JOINT_NAMES[:17] + ('lf_base',), [0.0] * 18, 'duplicate'),
+NAN = float('nan')
+
+
+@pytest.mark.parametrize(('names', 'fields', 'message'), [
+    (JOINT_NAMES[:17] + ('xx_base',), {'effort': [0.0] * 18}, 'unknown joint'),
+    (JOINT_NAMES, {'effort': [0.0] * 17}, 'effort has 17 values for 18'),
+    (JOINT_NAMES, {'effort': [0.0] * 17 + [NAN]}, 'effort holds non-finite'),
+    (JOINT_NAMES, {'effort': [0.0] * 17 + [float('inf')]}, 'effort holds non-finite'),
+    (JOINT_NAMES[:6], {'effort': [0.0] * 6}, 'all 18 joints required'),
+    (JOINT_NAMES[:17] + ('lf_base',), {'effort': [0.0] * 18}, 'joint names repeated'),
+    (JOINT_NAMES, {}, 'effort is empty but required'),
+    # A field torque mode does not use is still part of the message (design §3): a NaN
+    # velocity or a 3-element position beside 18 valid efforts rejects it whole.
+    (JOINT_NAMES, {'effort': [0.0] * 18, 'velocity': [0.0] * 17 + [NAN]},
+     'velocity holds non-finite'),
+    (JOINT_NAMES, {'effort': [0.0] * 18, 'position': [0.0] * 3}, 'position has 3 values'),
 ])
-def test_bad_commands_are_rejected_whole_and_counted(emulator, make_core, names, values,
+def test_bad_commands_are_rejected_whole_and_counted(emulator, make_core, names, fields,
                                                      message) -> None:
     core, clock = make_core()
     core.arm()
-    core.set_command(JOINT_NAMES, [1.0] * 18)
+    core.set_command(JOINT_NAMES, effort=[1.0] * 18)
     with pytest.raises(CommandError, match=message):
-        core.set_command(list(names), values)
-    assert core.rejected_commands == 1 and message.split()[0] in core.last_rejection
+        core.set_command(list(names), **fields)
+    assert core.rejected_commands == 1 and message in core.last_rejection
     run(core, clock, 1)
     settle(core)
     np.testing.assert_array_less(np.abs(goal_currents(emulator)
@@ -300,14 +309,14 @@ def test_position_mode_holds_then_follows_positions(emulator, make_core) -> None
     assert [emulator.read_item(k + 1, 'goal_position') for k in range(18)] == [
         2500 - 10 * k for k in range(18)]
     q = np.linspace(-0.5, 0.5, 18)
-    core.set_command(JOINT_NAMES, q.tolist(), [0.0] * 18)
+    core.set_command(JOINT_NAMES, position=q.tolist(), velocity=[0.0] * 18)
     run(core, clock, 1)
     settle(core)
     goal = np.array([emulator.read_item(k + 1, 'goal_position') for k in range(18)])
     expected = (DIRECTION * q + OFFSET) / RAD_PER_PULSE + 2048
     np.testing.assert_array_less(np.abs(goal - expected), 1.0 + 1e-9)
     with pytest.raises(CommandError, match='velocity'):
-        core.set_command(JOINT_NAMES, q.tolist(), [0.0] * 3)
+        core.set_command(JOINT_NAMES, position=q.tolist(), velocity=[0.0] * 3)
     run(core, clock, 4)  # stale: hold the pose, then torque off
     assert core.state is SafetyState.SAFE and 'joint_position_cmd stale' in core.reason
     run(core, clock, 6)

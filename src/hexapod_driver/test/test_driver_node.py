@@ -153,8 +153,8 @@ def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:
     rig.wait(lambda: np.all(np.abs(rig.goal_currents() - expected_current(good)) <= 1.0),
              'the good command applied')
     bad = [(JOINT_NAMES[:17] + ('xx_knee',), [3.0] * 18, 'unknown joint names'),
-           (JOINT_NAMES, [3.0] * 17, '18 names but 17 effort values'),
-           (JOINT_NAMES, [3.0] * 17 + [float('nan')], "non-finite effort for ['rr_elbow']")]
+           (JOINT_NAMES, [3.0] * 17, 'effort has 17 values for 18 names'),
+           (JOINT_NAMES, [3.0] * 17 + [float('nan')], 'effort holds non-finite values at [17]')]
     for names, values, reason in bad:
         before = int(rig.bus()['rejected_commands'])
 

@@ -168,9 +168,10 @@ class LineAssembler:
 
     A line body is what lies between ``*`` and ``\\n`` (trailing ``\\r`` removed). A reply
     is a ``<...>`` token outside a line. Everything else is dropped and counted in
-    ``drops``: noise between lines (one count per run), a line cut short by a new ``*`` or
-    ``<``, a run without a line end. Bytes are kept across calls, so the result does not
-    depend on how the reads chunked the stream.
+    ``drops``, once per run: noise between lines, a line cut short by a new ``*`` or ``<``
+    (or by a lost port), a line or reply longer than ``max_line_length``. Bytes are kept
+    across calls and a run that outgrows the buffer is counted when it ends, by what ended
+    it, so lines, replies and counts do not depend on how the reads chunked the stream.
     """
 
     def __init__(self, max_line_length: int = 256) -> None:
@@ -178,9 +179,15 @@ class LineAssembler:
         self.drops: Counter[DropReason] = _zero_counts()
         self.replies: list[str] = []
         self._tail = b''
+        #: The open run outgrew the buffer and its bytes are being skipped: it started
+        #: with ``*`` or ``<``, or is noise (b''); None when no run is being skipped.
+        self._skipping: bytes | None = None
+        self._skipped_content = False  # the skipped noise was not only whitespace
 
     def feed(self, data: bytes) -> list[bytes]:
         """Add ``data``; return the line bodies it completed, oldest first."""
+        if self._skipping is not None:
+            data = self._skip(data)
         parts = (self._tail + data).split(b'\n')
         self._tail = parts.pop()
         lines: list[bytes] = []
@@ -195,21 +202,52 @@ class LineAssembler:
         """Forget the buffered partial line: counted when the port was lost (``count``),
         not when the caller chose to cut the stream (a stop, a new set-up)."""
         tail, self._tail = self._tail, b''
+        skipping, self._skipping = self._skipping, None
         if not count:
             return
-        if _LINE_START in tail:
-            self._scan(tail[:tail.find(_LINE_START)])
-            self.drops[DropReason.TRUNCATED] += 1
-        else:
-            self._scan(tail)
+        if skipping is not None:
+            self._count_open(skipping, self._skipped_content, ended_by_newline=False)
+            return
+        last = _last_mark(tail)
+        if last > 0:
+            self._scan(tail[:last], cut=True)
+            tail = tail[last:]
+        self._count_open(tail[:1] if last >= 0 else b'', bool(tail.strip()),
+                         ended_by_newline=False)
 
     def pop_replies(self) -> list[str]:
         """Return and clear the replies seen so far."""
         replies, self.replies = self.replies, []
         return replies
 
-    def _scan(self, segment: bytes) -> bytes | None:
-        """Split one newline-free segment; return the line body it ends with, if any."""
+    def _count_open(self, start: bytes, content: bool, ended_by_newline: bool) -> None:
+        """Count an unfinished run that ends now (its bytes are gone)."""
+        if start == _LINE_START:
+            self.drops[DropReason.TOO_LONG if ended_by_newline else DropReason.TRUNCATED] += 1
+        elif start == b'<' or content:
+            self.drops[DropReason.GARBAGE] += 1
+
+    def _skip(self, data: bytes) -> bytes:
+        """Drop the rest of the run that outgrew the buffer; return what follows it."""
+        ends = [i for i in (data.find(b'\n'), _next_mark(data, 0)) if 0 <= i < len(data)]
+        if self._skipping == b'<' and b'>' in data:
+            ends.append(data.index(b'>'))
+        if not ends:
+            self._skipped_content = self._skipped_content or bool(data.strip())
+            return b''
+        end = min(ends)
+        self._skipped_content = self._skipped_content or bool(data[:end].strip())
+        self._count_open(self._skipping or b'', self._skipped_content,
+                         ended_by_newline=data[end:end + 1] == b'\n')
+        self._skipping = None
+        return data[end + 1:] if data[end:end + 1] == b'>' else data[end:]
+
+    def _scan(self, segment: bytes, cut: bool = False) -> bytes | None:
+        """Split one newline-free segment; return the line body it ends with, if any.
+
+        ``cut``: the segment is followed by a ``*`` or ``<``, not by a line end, so a line
+        it ends with was cut short.
+        """
         pos, end, body = 0, len(segment), None
         while pos < end:
             mark = _next_mark(segment, pos)
@@ -220,15 +258,15 @@ class LineAssembler:
             if segment[mark] == _REPLY_OPEN:
                 close = segment.find(b'>', mark + 1)
                 stop = _next_mark(segment, mark + 1)
-                if close < 0 or stop < close:
+                if close < 0 or stop < close or close - mark - 1 > self.max_line_length:
                     self.drops[DropReason.GARBAGE] += 1
-                    pos = stop
+                    pos = stop if close < 0 or stop < close else close + 1
                     continue
                 self.replies.append(segment[mark:close + 1].decode('ascii', 'replace'))
                 pos = close + 1
                 continue
             stop = _next_mark(segment, mark + 1)
-            if stop < end:
+            if stop < end or cut:
                 self.drops[DropReason.TRUNCATED] += 1
             elif end - mark - 1 > self.max_line_length:
                 self.drops[DropReason.TOO_LONG] += 1
@@ -246,11 +284,20 @@ class LineAssembler:
             self._scan(tail[:close + 1])
             tail = tail[close + 1:]
         if len(tail) > self.max_line_length + 2:
-            self.drops[DropReason.TOO_LONG] += 1
-            start = tail.rfind(_LINE_START)
-            fits = 0 <= start and len(tail) - start <= self.max_line_length
-            tail = tail[start:] if fits else b''
+            last = _last_mark(tail)
+            if last > 0:  # the runs before the last mark are complete: count them now
+                self._scan(tail[:last], cut=True)
+                tail = tail[last:]
+            if len(tail) > self.max_line_length + 2:  # the open run is too long: skip it
+                self._skipping = tail[:1] if last >= 0 else b''
+                self._skipped_content = bool(tail.strip())
+                tail = b''
         self._tail = tail
+
+
+def _last_mark(segment: bytes) -> int:
+    """Index of the last ``*`` or ``<`` in ``segment`` (-1 if none)."""
+    return max(segment.rfind(_LINE_START), segment.rfind(b'<'))
 
 
 def _next_mark(segment: bytes, pos: int) -> int:

@@ -121,13 +121,16 @@ def test_unplug_and_replug_are_survived(emulator, start_node, listener):
     wait_for(lambda: len(listener.imu) >= 10, STARTUP, 'imu/data before the unplug')
     emulator.unplug()
     unplugged = time.monotonic()
-    wait_for(lambda: latest_diag(listener, unplugged, lambda s, v: s.level ==
-                                 DiagnosticStatus.ERROR) is not None, 10.0,
-             'an ERROR diagnostic while unplugged')
-    status, values = latest_diag(listener, unplugged,
-                                 lambda s, v: s.level == DiagnosticStatus.ERROR)
-    assert values['state'] == LinkState.DISCONNECTED.value
-    assert values['stale'] == 'true' and values['last_error']
+
+    # The first ERROR may come within the 60 ms stale window of the last sample (the
+    # unplug is seen at once): wait for the one that also says the data went stale.
+    def unplugged_and_stale(s, v) -> bool:
+        return s.level == DiagnosticStatus.ERROR and v['stale'] == 'true'
+
+    wait_for(lambda: latest_diag(listener, unplugged, unplugged_and_stale) is not None, 10.0,
+             'a stale ERROR diagnostic while unplugged')
+    status, values = latest_diag(listener, unplugged, unplugged_and_stale)
+    assert values['state'] == LinkState.DISCONNECTED.value and values['last_error']
     quiet = time.monotonic()
     time.sleep(0.3)
     assert listener.imu_since(quiet) == []

@@ -156,9 +156,9 @@ def test_reply_without_line_end_is_seen_at_once():
 def test_overlong_line_is_dropped_and_the_buffer_stays_bounded():
     asm = LineAssembler(max_line_length=64)
     asm.feed(b'*' + b'1' * 10000)
-    assert asm.drops[DropReason.TOO_LONG] >= 1
     assert len(asm._tail) <= 66
     assert asm.feed(b'\r\n' + LINE) == [BODY]
+    assert asm.drops[DropReason.TOO_LONG] == 1  # counted once, when the run ended
 
 
 def test_reset_counts_the_partial_line():

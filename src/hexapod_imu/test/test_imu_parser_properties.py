@@ -113,22 +113,39 @@ def test_every_mutated_line_is_a_sample_or_one_counted_drop(data, lines, cuts):
     assert len(samples) >= sum(untouched for _, untouched in edited)
 
 
-@PROFILE
-@given(st.lists(st.one_of(valid_line(), st.binary(max_size=30),
-                          st.sampled_from([b'<ok>', b'\r\n', b'*', b'<', b'>'])),
-                max_size=12),
-       st.lists(st.integers(0, 1000), max_size=10))
-def test_result_does_not_depend_on_chunking(pieces, cuts):
-    """Exact, once the buffered tail is flushed; the line-length bound is set out of reach
-    because where a bounded buffer gives up on a run does depend on the chunks."""
-    stream = b''.join(pieces)
-    whole, asm_a, parser_a = run([stream], UNBOUNDED)
-    split, asm_b, parser_b = run(chunked(stream, cuts), UNBOUNDED)
+def assert_same_result(stream: bytes, cuts: list[int], config: ParserConfig) -> None:
+    """Fed whole or in chunks: the same samples, replies and counts (tail flushed)."""
+    whole, asm_a, parser_a = run([stream], config)
+    split, asm_b, parser_b = run(chunked(stream, cuts), config)
     assert split == whole
     asm_a.reset()
     asm_b.reset()
     assert asm_a.drops == asm_b.drops and parser_a.drops == parser_b.drops
     assert asm_a.pop_replies() == asm_b.pop_replies()
+
+
+#: Framing bytes and runs longer than CONFIG's line bound (a line, noise, a reply).
+FRAMING = st.sampled_from([b'<ok>', b'\r\n', b'*', b'<', b'>', b'*' + b'1' * 300,
+                           b'x' * 300, b' ' * 300, b'<' + b'k' * 300 + b'>'])
+
+
+@PROFILE
+@given(st.lists(st.one_of(valid_line(), st.binary(max_size=30), FRAMING), max_size=12),
+       st.lists(st.integers(0, 4000), max_size=10))
+def test_result_does_not_depend_on_chunking(pieces, cuts):
+    """Exact, with the unbounded buffer and with the bounded one: a run that outgrows the
+    buffer is counted once, when it ends, however the reads cut it."""
+    stream = b''.join(pieces)
+    assert_same_result(stream, cuts, UNBOUNDED)
+    assert_same_result(stream, cuts, CONFIG)
+
+
+def test_a_long_run_without_line_end_counts_once_however_it_is_read():
+    stream = b'*' + b'1' * 5000 + b'\r\n' + b'noise' * 1000 + b'\r\n'
+    for size in (1, 7, 64, 300, len(stream)):
+        _, asm, _ = run([stream[i:i + size] for i in range(0, len(stream), size)])
+        assert asm.drops[DropReason.TOO_LONG] == 1, size
+        assert asm.drops[DropReason.GARBAGE] == 1, size
 
 
 @PROFILE

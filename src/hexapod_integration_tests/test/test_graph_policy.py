@@ -133,12 +133,15 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
     from hexapod_bringup.run_sim import run_graph_profile
     from hexapod_bringup.scenario import Segment, segment_speeds
 
-    # Real time, as make sim runs it (lockstep has its own test of the control rate).
+    # Lockstep on sim time: the bridge waits for each command, so a loaded machine slows the
+    # run down but cannot starve the policy of samples (real-time make sim's deadlines are
+    # measured by make bench, not asserted here).
     profile = (Segment('forward', 6.0, vx=0.15), Segment('turn', 5.0, wz=0.3))
     graph = load_graph('sim_policy')
-    nodes: dict = {}
-    rec, reason = run_graph_profile(graph, profile, node_overrides=nodes, log_dir=tmp_path,
-                                    wall_limit_s=120.0)
+    nodes = {'sim_bridge': {'mode': 'lockstep', 'lockstep_timeout': 2.0}}
+    rec, reason = run_graph_profile(graph, profile, node_overrides=nodes,
+                                    overrides={'use_sim_time': True}, log_dir=tmp_path,
+                                    wall_limit_s=240.0)
     assert reason is None, reason
     reference = run_reference(graph, profile, node_overrides=nodes)
     for ros, ref in zip(segment_speeds(rec, profile), segment_speeds(reference, profile)):

@@ -46,16 +46,10 @@ from hexapod_policy.observation import quat_to_projected_gravity
 from hexapod_policy.runner import InferenceStatus, ModelError, PolicyRunner
 from hexapod_policy.supervisor import (
     Input, Output, State, Supervisor, Transition)
+from hexapod_policy.trigger import StepTrigger
 
 #: A quaternion whose norm is further than this from 1 is rejected as corrupt.
 QUAT_NORM_TOLERANCE = 0.1
-#: In joint_states-triggered mode a message starts a step only if the previous step is at
-#: least this many control periods old (a faster driver is decimated, jitter tolerated).
-MIN_TRIGGER_PERIODS = 0.75
-#: With loop_trigger joint_states, the timer steps only when no sample came for this many
-#: periods (a missing input must still reach the supervisor); one period would race the
-#: sample that is due, and answer it twice.
-WATCHDOG_PERIODS = 1.5
 #: A step later than this many control periods after the previous one is a missed deadline.
 MISSED_DEADLINE_PERIODS = 1.5
 
@@ -139,10 +133,8 @@ class PolicyNode(Node):
         self._cmd_limit = cmd_limit
         self._damping = np.zeros(NUM_JOINTS)
         self._torque_limit = np.asarray(cfg.torque_limit)
-        self._last_trigger_stamp: float | None = None
+        self._trigger = StepTrigger(cfg.control_period, cfg.loop_trigger == 'joint_states')
         self._trigger_stamp = None  # header stamp of the sample being answered
-        self._last_step_by_sample = False
-        self._watchdog_armed = False
         self._have_imu = False
         self._js_names: list[str] = list(JOINT_NAMES)
         self._js_perm = np.arange(NUM_JOINTS)
@@ -252,14 +244,8 @@ class PolicyNode(Node):
         # goes with this message may not have been processed yet, so the node clock can
         # lag the sample it describes.
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self.config.loop_trigger == 'joint_states' and (
-                self._last_trigger_stamp is None
-                or stamp - self._last_trigger_stamp
-                >= MIN_TRIGGER_PERIODS * self.config.control_period):
-            self._last_trigger_stamp = stamp
+        if self._trigger.on_sample(stamp):
             self._trigger_stamp = msg.header.stamp
-            self._last_step_by_sample = True
-            self._watchdog_armed = False
             self._step(now)
 
     def _on_imu(self, msg: Imu) -> None:
@@ -337,26 +323,11 @@ class PolicyNode(Node):
         self._publish_diagnostics()
 
     def _on_timer(self) -> None:
-        """Step on the timer; when stepping on joint_states, only if a period went by
-        without one (so stale or missing joint_states still reach the supervisor)."""
+        """Step on the timer; when stepping on joint_states, only once samples stopped
+        (so stale or missing joint_states still reach the supervisor)."""
         now = self._now_s()
-        if self.config.loop_trigger == 'timer' or self._last_step is None:
+        if self._trigger.on_timer(now):
             self._step(now)
-            return
-        # After a sample-triggered step wait 1.5 periods (the next sample is due at one);
-        # once the timer has taken over, step every period until samples return.
-        periods = WATCHDOG_PERIODS if self._last_step_by_sample else 1.0
-        if now - self._last_step < periods * self.config.control_period - 1e-9:
-            self._watchdog_armed = False
-            return
-        if self._last_step_by_sample and not self._watchdog_armed:
-            # The executor serves due timers before ready subscriptions: after a stall of
-            # this process the sample may be waiting behind this very callback. Take over
-            # one tick later, if it still has not come.
-            self._watchdog_armed = True
-            return
-        self._last_step_by_sample = False
-        self._step(now)
 
     def _policy_torque(self, now: float) -> np.ndarray | None:
         """Run the policy on the current inputs; None (and safe) when its output is unusable."""
@@ -386,6 +357,7 @@ class PolicyNode(Node):
                 f'clock jumped back from {self._last_step:.3f} s to {now:.3f} s')
             self._transitioned(self.supervisor.clock_jumped_back(now))
             self._last_step = None
+            self._trigger.reset()
         if self._last_step is not None:
             interval = now - self._last_step
             self._period_window.add(interval)
@@ -410,6 +382,7 @@ class PolicyNode(Node):
             self._publish_effort(tau)
         self.controller.sent(tau)
         self._last_step = now
+        self._trigger.stepped(now)
         self.steps += 1
         done = time.perf_counter()
         if publish and self._js_arrival_perf is not None:

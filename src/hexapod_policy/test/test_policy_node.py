@@ -416,7 +416,7 @@ def test_a_stall_of_the_policy_process_is_not_taken_for_stale_sensors(harness):
         def spin_until_answered() -> None:
             stamp = robot.sim_ns * 1e-9  # the pair's joint_states started a step
             deadline = time.monotonic() + PATIENCE_S
-            while node._last_trigger_stamp != pytest.approx(stamp, abs=1e-9):
+            while node._trigger.last_trigger_stamp != pytest.approx(stamp, abs=1e-9):
                 assert time.monotonic() < deadline, 'no step on the joint_states sample'
                 executor.spin_once(timeout_sec=0.005)
 

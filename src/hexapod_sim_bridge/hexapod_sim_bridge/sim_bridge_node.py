@@ -41,8 +41,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
-from hexapod_sim_bridge.commands import (CommandError, EffortCommand, parse_effort_command,
-                                         parse_position_command)
+from hexapod_description.joint_command import (CommandError, EffortCommand,
+                                               parse_effort_command, parse_position_command)
 from hexapod_sim_bridge.sensors import SensorConfig
 from hexapod_sim_bridge.sim_core import ModelLoadError, PhysicsConfig, SimConfig, SimCore
 from hexapod_sim_bridge.video import VideoUnavailableError

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hexapod_description.constants import JOINT_NAMES, NUM_JOINTS
-from hexapod_sim_bridge.commands import (CommandError, parse_effort_command,
-                                         parse_position_command)
+from hexapod_description.joint_command import (CommandError, parse_effort_command,
+                                               parse_position_command)
 
 NAMES = list(JOINT_NAMES)
 VALUES = [0.1 * i for i in range(NUM_JOINTS)]
