@@ -49,13 +49,29 @@ def latest_diag(listener, since: float, predicate=lambda s, v: True):
 def test_node_publishes_rep103_at_the_sensor_rate(emulator, start_node, listener):
     node = start_node({'port': emulator.path}, params_file=installed_config())
     wait_for(lambda: len(listener.imu) >= 20, STARTUP, 'the first imu/data messages')
-    # One message per sensor line: count both over a window of streaming.
+
+    # One message per sensor line: count both over a window of streaming that starts and
+    # ends in silence (the emulator paused, everything sent delivered), so no line of the
+    # window is missed or taken from outside it however late this process is scheduled.
+    def quiet() -> int:
+        emulator.pause(3600.0)
+        count = -1
+        while count != len(listener.imu):
+            count = len(listener.imu)
+            time.sleep(0.3)
+        return count
+
+    received_before = quiet()
     sent_before, t0 = emulator.lines_sent, time.monotonic()
+    emulator.pause(0.0)
     wait_for(lambda: emulator.lines_sent >= sent_before + 100, 20.0, '100 more lines')
+    received_after = quiet()
     sent = emulator.lines_sent - sent_before
-    time.sleep(0.3)  # let the last lines of the window arrive
+    emulator.pause(0.0)
+    resumed = time.monotonic()
     received = listener.imu_since(t0)
-    assert 0.9 * sent <= len(received) <= sent + 15
+    # Sensor-data QoS is best effort: a loaded test process may drop a few, never invent.
+    assert 0.9 * sent <= received_after - received_before == len(received) <= sent
     # The node set the sensor to quaternion + gyro + accel every 20 ms (50 Hz).
     assert protocol.CMD_STOP in emulator.commands
     for command in protocol.setup_commands(protocol.DEFAULT_FIELDS, 20):
@@ -67,9 +83,16 @@ def test_node_publishes_rep103_at_the_sensor_rate(emulator, start_node, listener
     assert list(msg.orientation_covariance) == pytest.approx(
         [1.0e-4, 0, 0, 0, 1.0e-4, 0, 0, 0, 2.5e-3])
     assert msg.linear_acceleration.z > 8.0  # +g up: the torso is never upside down here
-    wait_for(lambda: latest_diag(listener, t0) is not None, 5.0, 'diagnostics')
-    status, values = latest_diag(listener, t0)
-    assert status.level == DiagnosticStatus.OK and values['state'] == 'streaming'
+
+    # The pauses made the data stale for a while: the node must say OK again once the
+    # stream is back.
+    def is_ok(status, values) -> bool:
+        return status.level == DiagnosticStatus.OK
+
+    wait_for(lambda: latest_diag(listener, resumed, is_ok) is not None, 5.0,
+             'OK diagnostics once streaming again')
+    status, values = latest_diag(listener, resumed, is_ok)
+    assert values['state'] == 'streaming'
     assert float(values['rate_hz']) > 0.0 and values['stale'] == 'false'
     assert node.alive()
 
