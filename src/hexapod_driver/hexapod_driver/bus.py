@@ -113,6 +113,8 @@ class BusStats:
     corrupt: int = 0
     write_failures: int = 0
     last_error: str = ''
+    #: Why Fast Sync Read was given up at run time ('' while in use or never tried).
+    fast_sync_disabled: str = ''
 
 
 class LowLatencyPortHandler(PortHandler):
@@ -163,7 +165,7 @@ class DxlBus:
 
     def __init__(self, port_name: str, ids: Sequence[int], model: ServoModel, *,
                  baud_rate: int = 1_000_000, latency_timer_ms: float = 1.0,
-                 fast_sync_read: bool = True, retries: int = 2,
+                 fast_sync_read: bool = True, retries: int = 2, fast_sync_give_up: int = 25,
                  port_factory: Callable[[str], PortHandler] | None = None,
                  packet_handler: Protocol2PacketHandler | None = None) -> None:
         if not ids or len(set(ids)) != len(ids):
@@ -176,6 +178,12 @@ class DxlBus:
         #: extra attempts of a single-servo transaction (start-up, services, alerts;
         #: the cyclic read has its own fallback and is never retried)
         self.retries = int(retries)
+        #: Fast Sync Read is given up after this many consecutive cycles in which it failed
+        #: and the plain Sync Read of the same cycle succeeded.
+        self.fast_sync_give_up = int(fast_sync_give_up)
+        if self.fast_sync_give_up < 1:
+            raise ValueError(f'fast_sync_give_up must be >= 1, got {fast_sync_give_up}')
+        self._fast_failed_in_a_row = 0
         self._port_factory = port_factory or (
             lambda name: LowLatencyPortHandler(name, latency_timer_ms))
         self.ph = packet_handler or PacketHandler(2.0)
@@ -428,13 +436,16 @@ class DxlBus:
         Fast Sync Read first; if it fails, a plain Sync Read in the same call. Raises
         :class:`CommError` (naming the silent IDs when the plain read can tell).
         """
+        fast_failed = False
         if self.use_fast_sync:
             try:
                 blocks = self._fast_sync_read_state()
                 self.stats.fast_reads += 1
+                self._fast_failed_in_a_row = 0
                 return self._state(blocks, 'fast')
             except CommError as exc:
                 self.stats.fast_failures += 1
+                fast_failed = True
                 LOG.debug('fast sync read failed (%s); falling back to sync read', exc)
         try:
             blocks = self.sync_read(p.STATE_BLOCK_ADDRESS, p.STATE_BLOCK_LENGTH,
@@ -443,7 +454,20 @@ class DxlBus:
             self.stats.read_failures += 1
             raise
         self.stats.sync_reads += 1
+        if fast_failed:
+            self._fast_failed_in_a_row += 1
+            if self._fast_failed_in_a_row >= self.fast_sync_give_up:
+                self._give_up_fast_sync()
         return self._state(blocks, 'sync')
+
+    def _give_up_fast_sync(self) -> None:
+        """The servos answer Sync Read but never Fast Sync Read (firmware that reports a
+        version it does not match, a bridge that drops 0x8A): stop trying it every cycle."""
+        self.use_fast_sync = False
+        self.stats.fast_sync_disabled = (
+            f'Fast Sync Read failed {self._fast_failed_in_a_row} cycles in a row while plain '
+            f'Sync Read worked')
+        LOG.warning('%s: using plain Sync Read from now on', self.stats.fast_sync_disabled)
 
     def _state(self, blocks: Mapping[int, tuple[int, bytes]], method: str) -> StateReading:
         values = np.array([p.decode_state_block(blocks[i][1]) for i in self.ids],

@@ -393,6 +393,7 @@ class DriverNode(LifecycleNode):
             'bus_error_window': core.settings.bus_error_window,
             'fast_sync_read': st.fast_sync,
             'fast_sync_failures': st.bus_stats['fast_failures'],
+            'fast_sync_disabled': st.bus_stats['fast_sync_disabled'] or 'no',
             'sync_reads': st.fallback_reads,
             'timeouts': st.bus_stats['timeouts'], 'corrupt': st.bus_stats['corrupt'],
             'write_failures': st.bus_stats['write_failures'],
@@ -416,13 +417,14 @@ class DriverNode(LifecycleNode):
         elif st.consecutive_failures or self._recent_errors(st):
             main.level = DiagnosticStatus.WARN
             main.message = f'{st.state.value}: bus errors ({st.last_bus_error})'
-        elif not st.fast_sync or st.rejected_commands > self._diag_seen.get('rejected', 0):
+        elif st.rejected_commands > self._diag_seen.get('rejected', 0):
             main.level = DiagnosticStatus.WARN
-            main.message = (f'{st.state.value}: ' + (
-                'fast sync read disabled' if not st.fast_sync
-                else f'rejected commands ({st.last_rejection})'))
+            main.message = f'{st.state.value}: rejected commands ({st.last_rejection})'
         else:
-            main.level, main.message = DiagnosticStatus.OK, f'{st.state.value}: {st.reason}'
+            # Plain Sync Read (parameter, old firmware, or given up at run time) is a
+            # supported mode, not a fault: said in the message, not raised to WARN forever.
+            read = '' if st.fast_sync else ' (plain Sync Read)'
+            main.level, main.message = DiagnosticStatus.OK, f'{st.state.value}: {st.reason}{read}'
         self._diag_seen = {'failed': st.failed_cycles, 'rejected': st.rejected_commands,
                            'fast_failures': st.bus_stats['fast_failures']}
         return [main] + self._servo_statuses(name, st)

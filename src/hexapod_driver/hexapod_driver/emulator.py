@@ -50,6 +50,10 @@ RX_STALE_S = 0.05
 #: about once a second, beyond the 18 ms reply timeout of an 8 ms timer. 16 ms gives
 #: dynamixel-sdk's stock timeout (2 x 16 + 2 ms); the robot's U2D2 at 1 ms gives 4 ms.
 EMULATED_LATENCY_TIMER_MS = 16.0
+#: Firmware versions the emulated servos report: current, and one too old for Fast Sync
+#: Read (v45 introduced it).
+CURRENT_FIRMWARE = 48
+OLD_FIRMWARE = 44
 
 
 @dataclasses.dataclass
@@ -86,7 +90,7 @@ class FaultChanges(TypedDict, total=False):
 class EmulatedServo:
     """Control table and behaviour of one X-series servo."""
 
-    def __init__(self, dxl_id: int, model: ServoModel, firmware: int = 48,
+    def __init__(self, dxl_id: int, model: ServoModel, firmware: int = CURRENT_FIRMWARE,
                  baud_value: int = 3) -> None:
         self.model = model
         self.mem = bytearray(MEMORY_SIZE)
@@ -271,7 +275,7 @@ class DxlEmulator:
     """The emulated bus on a pty; serve it on a thread with :meth:`start`."""
 
     def __init__(self, ids: Iterable[int] = range(1, 19),
-                 model: ServoModel | str = 'XM430-W350', *, firmware: int = 48,
+                 model: ServoModel | str = 'XM430-W350', *, firmware: int = CURRENT_FIRMWARE,
                  baud: int = 1_000_000, faults: FaultConfig | None = None,
                  hardware_errors: Mapping[int, int] | None = None, seed: int = 0,
                  reboot_time_s: float = 0.2, pace: bool = False,
@@ -615,8 +619,9 @@ def build_parser() -> argparse.ArgumentParser:
                     '--link).')
     parser.add_argument('--ids', default='1-18', help='servo IDs, e.g. 1-18 or 1,2,5-7')
     parser.add_argument('--model', default='XM430-W350', choices=sorted(BUILTIN_MODELS))
-    parser.add_argument('--firmware', type=int, default=48,
-                        help='firmware version reported by ping (fast sync read needs >= 45)')
+    parser.add_argument('--firmware', type=int, default=None,
+                        help='firmware version reported (fast sync read needs >= 45); '
+                             'default 48, or 44 with --no-fast-sync')
     parser.add_argument('--baud', type=int, default=1_000_000,
                         help='baud rate held in the Baud Rate item and used by --pace')
     parser.add_argument('--link', help='create a symlink to the pty slave at this path')
@@ -653,7 +658,11 @@ def main(args: Sequence[str] | None = None) -> int:
                              delay_s=opts.delay_ms / 1000.0,
                              missing_ids=frozenset(opts.missing_id),
                              no_fast_sync=opts.no_fast_sync)
-        emulator = DxlEmulator(parse_ids(opts.ids), opts.model, firmware=opts.firmware,
+        # Servos that ignore Fast Sync Read are old ones: say so in the firmware version,
+        # as the real ones do (the driver then never tries it).
+        firmware = opts.firmware if opts.firmware is not None else (
+            OLD_FIRMWARE if opts.no_fast_sync else CURRENT_FIRMWARE)
+        emulator = DxlEmulator(parse_ids(opts.ids), opts.model, firmware=firmware,
                                baud=opts.baud, faults=faults,
                                hardware_errors=dict(opts.hardware_error), seed=opts.seed,
                                reboot_time_s=opts.reboot_time, pace=opts.pace,

@@ -145,6 +145,40 @@ def test_falls_back_to_sync_read_when_fast_sync_fails(emulator, bus) -> None:
     assert bus.stats.fast_failures == 1 and bus.stats.sync_reads == 1
 
 
+@pytest.fixture
+def patient_bus(emulator):
+    """A bus whose reply timeout (~100 ms) a loaded machine's scheduling cannot reach, for
+    tests that count failures and must see only the injected ones."""
+    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=50.0)
+    bus.open()
+    yield bus
+    bus.close()
+
+
+def test_fast_sync_is_given_up_after_failing_every_cycle_while_sync_read_works(
+        emulator, patient_bus) -> None:
+    """Servos that report new firmware but ignore 0x8A: not retried every cycle forever."""
+    bus = patient_bus
+    emulator.set_faults(no_fast_sync=True)
+    methods = [bus.read_state().method for _ in range(bus.fast_sync_give_up + 5)]
+    assert methods == ['sync'] * len(methods)
+    assert bus.stats.fast_failures == bus.fast_sync_give_up  # then it stopped trying
+    assert not bus.use_fast_sync and 'in a row' in bus.stats.fast_sync_disabled
+
+
+def test_occasional_fast_sync_failures_keep_fast_sync(emulator, patient_bus) -> None:
+    bus = patient_bus
+    bus.fast_sync_give_up = 5
+    for _ in range(4):  # 16 failures in all, never 5 in a row
+        emulator.set_faults(no_fast_sync=True)
+        for _ in range(bus.fast_sync_give_up - 1):
+            assert bus.read_state().method == 'sync'
+        emulator.set_faults(no_fast_sync=False)
+        assert bus.read_state().method == 'fast'  # a success starts the count again
+    assert bus.use_fast_sync and bus.stats.fast_sync_disabled == ''
+    assert bus.stats.fast_failures == 16
+
+
 def test_a_missing_servo_is_named_exactly(emulator, bus) -> None:
     emulator.set_faults(missing_ids=frozenset({7}))
     with pytest.raises(CommError) as info:

@@ -54,6 +54,7 @@ def test_cli_serves_a_pty_with_injected_faults(workdir: pathlib.Path) -> None:
         for dxl_id in (1, 2):
             group.addParam(dxl_id)
         assert group.fastSyncRead() != COMM_SUCCESS  # --no-fast-sync
+        assert ph.read1ByteTxRx(port, 1, 6)[0] == 44  # ... and the old firmware that goes with it
         assert group.txRxPacket() == COMM_SUCCESS
         assert group.getData(2, 132, 4) == 2048
         port.closePort()
