@@ -276,22 +276,25 @@ class LineAssembler:
         return body
 
     def _trim_tail(self) -> None:
-        """Take complete replies out of the tail now and keep the tail bounded."""
+        """Count what is complete in the tail now and keep the tail bounded.
+
+        The runs before the tail's last ``*`` or ``<`` are complete (a mark ended them),
+        so they are counted at once; a reply that is complete goes out at once (set-up
+        replies may come without a line end). What stays is one open run.
+        """
         tail = self._tail
-        head = tail[:tail.find(_LINE_START)] if _LINE_START in tail else tail
-        close = head.find(b'>', head.rfind(b'<') + 1) if b'<' in head else -1
-        if close > 0:  # up to the end of the last complete reply: a run boundary anyway
+        last = _last_mark(tail)
+        if last > 0:
+            self._scan(tail[:last], cut=True)
+            tail = tail[last:]
+        close = tail.find(b'>') if tail[:1] == b'<' else -1
+        if close > 0:
             self._scan(tail[:close + 1])
             tail = tail[close + 1:]
-        if len(tail) > self.max_line_length + 2:
-            last = _last_mark(tail)
-            if last > 0:  # the runs before the last mark are complete: count them now
-                self._scan(tail[:last], cut=True)
-                tail = tail[last:]
-            if len(tail) > self.max_line_length + 2:  # the open run is too long: skip it
-                self._skipping = tail[:1] if last >= 0 else b''
-                self._skipped_content = bool(tail.strip())
-                tail = b''
+        if len(tail) > self.max_line_length + 2:  # the open run is too long: skip it
+            self._skipping = tail[:1] if tail[:1] in (_LINE_START, b'<') else b''
+            self._skipped_content = bool(tail.strip())
+            tail = b''
         self._tail = tail
 
 
