@@ -19,4 +19,8 @@ nodes:
     # A sensor gap of 5 periods (100 ms) before safe, not the robot's 3: a Python bridge
     # stepping MuJoCo in real time on a busy 2-core machine misses 60 ms now and then,
     # and a safe robot lies down for the rest of the run (robot.yaml keeps 3).
-    overrides: {autostart: true, loop_trigger: joint_states, stale_periods: 5.0}
+    # Autostart once the inputs have been steady for 1 s: while the graph's processes
+    # start (MuJoCo, onnxruntime, DDS discovery) a 2-core machine starves them for up to a
+    # few hundred ms, and a policy that took over at the first sample went safe at once.
+    overrides: {autostart: true, autostart_steady_s: 1.0, loop_trigger: joint_states,
+                stale_periods: 5.0}

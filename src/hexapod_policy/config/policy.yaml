@@ -13,6 +13,7 @@
     action_scale: 1.0           # N m per unit action
     torque_speed_limit: true    # policy torque through the servo torque-speed envelope (as trained)
     autostart: false            # true: go active once joint_states and imu/data are fresh
+    autostart_steady_s: 0.0     # ... and have been for this long (s)
     stale_periods: 3.0          # sensor older than 3 control periods -> safe
     cmd_timeout: 0.5            # s, older cmd_vel -> zero command
     fall_gravity_z: -0.5        # projected gravity z above this = fall (60 deg tilt)

@@ -56,6 +56,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('autostart', False,
               'go active by itself once joint_states and imu/data are fresh (initial '
               'standby only; leaving safe always needs ~/enable)'),
+    ParamSpec('autostart_steady_s', 0.0,
+              'autostart only once the inputs have been fresh and the robot upright for '
+              'this long (s): lets a graph that is still starting settle first'),
     ParamSpec('stale_periods', 3.0,
               'a joint_states or imu/data older than this many control periods is stale'),
     ParamSpec('cmd_timeout', 0.5, 'a cmd_vel older than this (s) becomes a zero command'),
@@ -105,6 +108,7 @@ _SCALAR_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     'action_scale': (lambda x: _number(x) and x > 0.0, 'a number > 0'),
     'autostart': (lambda x: isinstance(x, bool), 'true or false'),
     'torque_speed_limit': (lambda x: isinstance(x, bool), 'true or false'),
+    'autostart_steady_s': (lambda x: _number(x) and x >= 0.0, 'a number >= 0'),
     'stale_periods': (lambda x: _number(x) and x >= 1.0, 'a number >= 1'),
     'cmd_timeout': (lambda x: _number(x) and x > 0.0, 'a number > 0'),
     'fall_gravity_z': (lambda x: _number(x) and -1.0 <= x <= 1.0, 'a number in [-1, 1]'),
@@ -128,6 +132,7 @@ class NodeConfig:
     torque_limit: tuple[float, ...]
     torque_speed_limit: bool
     autostart: bool
+    autostart_steady_s: float
     stale_periods: float
     cmd_timeout: float
     max_cmd_vel: tuple[float, float, float]
@@ -167,6 +172,7 @@ class NodeConfig:
             action_scale=float(v['action_scale']),
             torque_limit=tuple(float(x) for x in limit),
             torque_speed_limit=bool(v['torque_speed_limit']), autostart=bool(v['autostart']),
+            autostart_steady_s=float(v['autostart_steady_s']),
             stale_periods=float(v['stale_periods']), cmd_timeout=float(v['cmd_timeout']),
             max_cmd_vel=(float(cmd[0]), float(cmd[1]), float(cmd[2])),
             fall_gravity_z=float(v['fall_gravity_z']),
@@ -188,7 +194,8 @@ class NodeConfig:
         return SupervisorConfig(
             control_period=self.control_period, stale_periods=self.stale_periods,
             cmd_timeout=self.cmd_timeout, fall_gravity_z=self.fall_gravity_z,
-            safe_damping_time=self.safe_damping_time, autostart=self.autostart)
+            safe_damping_time=self.safe_damping_time, autostart=self.autostart,
+            autostart_steady_s=self.autostart_steady_s)
 
 
 def usage() -> str:

@@ -5,7 +5,8 @@ clock: the node's ROS clock, sim time, or a number in a test), so the state mach
 tested exactly, without sleeping.
 
 * ``standby``: no torque. Left by an explicit enable, or automatically once the inputs
-  are fresh when ``autostart`` is set (only from the initial standby).
+  have been fresh for ``autostart_steady_s`` when ``autostart`` is set (only from the
+  initial standby).
 * ``active``: the policy's clipped torques are applied.
 * ``safe``: damping torques ``-Kd qd`` for ``safe_damping_time``, then torque off. Entered
   from ``active`` on stale ``joint_states`` or ``imu/data`` (older than ``stale_periods``
@@ -72,6 +73,10 @@ class SupervisorConfig:
     safe_damping_time: float = 1.0
     #: Enable automatically once the inputs are fresh (from the initial standby only).
     autostart: bool = False
+    #: Autostart only once the inputs have been fresh (and the robot upright) this long
+    #: (s): a graph whose processes are still starting starves its own inputs for a while,
+    #: and the policy would go active only to go safe again at once.
+    autostart_steady_s: float = 0.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -80,9 +85,10 @@ class SupervisorConfig:
             (self.cmd_timeout > 0.0, 'cmd_timeout must be > 0'),
             (-1.0 <= self.fall_gravity_z <= 1.0, 'fall_gravity_z must be in [-1, 1]'),
             (self.safe_damping_time >= 0.0, 'safe_damping_time must be >= 0'),
+            (self.autostart_steady_s >= 0.0, 'autostart_steady_s must be >= 0'),
         )
         values = (self.control_period, self.stale_periods, self.cmd_timeout,
-                  self.fall_gravity_z, self.safe_damping_time)
+                  self.fall_gravity_z, self.safe_damping_time, self.autostart_steady_s)
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f'supervisor thresholds must be finite: {self}')
         problems = [msg for ok, msg in checks if not ok]
@@ -116,6 +122,7 @@ class Supervisor:
         #: Recent transitions, oldest first.
         self.history: collections.deque[Transition] = collections.deque(maxlen=64)
         self._arrival: dict[Input, float | None] = {name: None for name in Input}
+        self._ready_since: float | None = None  # inputs fresh and upright since (autostart)
 
     # --- inputs ------------------------------------------------------------------------
     def note_input(self, name: Input, stamp: float) -> None:
@@ -179,8 +186,15 @@ class Supervisor:
             if problem is not None:
                 return self._enter(State.SAFE, now, problem)
         elif self.state is State.STANDBY and self.config.autostart:
-            if self.problem(now, gravity_z) is None:
-                return self._enter(State.ACTIVE, now, 'autostart: inputs fresh')
+            if self.problem(now, gravity_z) is not None:
+                self._ready_since = None
+                return None
+            if self._ready_since is None:
+                self._ready_since = now
+            if now - self._ready_since >= self.config.autostart_steady_s - AGE_TOLERANCE:
+                steady = self.config.autostart_steady_s
+                return self._enter(State.ACTIVE, now, 'autostart: inputs fresh' + (
+                    f' for {steady:.2f} s' if steady > 0.0 else ''))
         return None
 
     def enable(self, now: float, gravity_z: float | None) -> tuple[bool, str]:

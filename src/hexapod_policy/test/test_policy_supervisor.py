@@ -46,6 +46,26 @@ def test_autostart_waits_for_both_sensors_and_an_upright_robot():
     assert sup.output(0.02) is Output.POLICY
 
 
+def test_autostart_waits_until_the_inputs_have_been_steady():
+    """A gap while the graph starts restarts the wait instead of tripping an active policy."""
+    sup = Supervisor(SupervisorConfig(autostart=True, autostart_steady_s=1.0))
+    t = 0.0
+    for _ in range(30):  # 0.6 s of samples, then a 0.3 s stall of the starting graph
+        t += DT
+        fresh(sup, t)
+        assert sup.update(t, UPRIGHT) is None
+    t += 0.3
+    assert sup.update(t, UPRIGHT) is None and sup.state is State.STANDBY
+    resumed = t + DT
+    while sup.state is State.STANDBY:
+        t += DT
+        fresh(sup, t)
+        transition = sup.update(t, UPRIGHT)
+        assert t <= resumed + 1.0 + 1e-9
+    assert transition.target is State.ACTIVE and t == pytest.approx(resumed + 1.0)
+    assert transition.reason == 'autostart: inputs fresh for 1.00 s'
+
+
 @pytest.mark.parametrize('stale', [Input.JOINT_STATES, Input.IMU])
 def test_a_sensor_older_than_three_periods_is_stale(stale):
     sup = active()
