@@ -126,7 +126,10 @@ class Harness:
         sim = {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}
         nodes = {'sim_bridge': sim}
         if controller == 'policy':
-            nodes['policy_node'] = {'model_path': str(self.model)}
+            # In lockstep the bridge waits for the policy, so no start-up stall can starve
+            # it, and in standby (no commands) each sim step waits out the lockstep timeout:
+            # take over at once.
+            nodes['policy_node'] = {'model_path': str(self.model), 'autostart_steady_s': 0.0}
         logs = self.out / 'logs' / f'{tag or scene}_{controller}_{seed}'
         return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
                                  overrides={'use_sim_time': True}, until=until, events=events,

@@ -13,11 +13,18 @@ from hexapod_description.constants import SERVO_STALL_TORQUE
 from hexapod_policy.testing import linear_model, nan_model, save_model, with_metadata
 
 
+#: A generous lockstep timeout: on a loaded machine the bridge must wait for the policy
+#: rather than advance on its own (that fallback is for a dead controller).
+LOCKSTEP = {'mode': 'lockstep', 'lockstep_timeout': 2.0}
+
+
 def overrides(model: str, mode: str) -> dict:
-    # A generous lockstep timeout: on a loaded machine the bridge must wait for the
-    # policy rather than advance on its own (that fallback is for a dead controller).
-    return {'sim_bridge': {'mode': mode, 'lockstep_timeout': 2.0},
-            'policy_node': {'model_path': model}}
+    """The bridge in ``mode``; in lockstep the policy takes over at once (no start-up stall
+    can starve it there, and in standby each sim step waits out the lockstep timeout)."""
+    if mode == 'lockstep':
+        return {'sim_bridge': LOCKSTEP, 'policy_node': {'model_path': model,
+                                                        'autostart_steady_s': 0.0}}
+    return {'sim_bridge': {'mode': mode}, 'policy_node': {'model_path': model}}
 
 
 @pytest.mark.slow
@@ -138,7 +145,7 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
     # measured by make bench, not asserted here).
     profile = (Segment('forward', 6.0, vx=0.15), Segment('turn', 5.0, wz=0.3))
     graph = load_graph('sim_policy')
-    nodes = {'sim_bridge': {'mode': 'lockstep', 'lockstep_timeout': 2.0}}
+    nodes = {'sim_bridge': LOCKSTEP, 'policy_node': {'autostart_steady_s': 0.0}}
     rec, reason = run_graph_profile(graph, profile, node_overrides=nodes,
                                     overrides={'use_sim_time': True}, log_dir=tmp_path,
                                     wall_limit_s=240.0)
