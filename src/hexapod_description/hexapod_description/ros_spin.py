@@ -10,21 +10,56 @@ import, so the constants stay importable without ROS.
 
 from __future__ import annotations
 
+import importlib
 import signal
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 #: How long one wait for work lasts before the stop flag is read again (s).
 SPIN_TIMEOUT_S = 0.1
 
 
+#: Stop signals received between :func:`record_stop_signals` and
+#: :func:`init_without_signal_handlers` (while a node imports MuJoCo or onnxruntime).
+_early_signals: list[int] = []
+
+
+def record_stop_signals() -> None:
+    """From now on SIGINT and SIGTERM are recorded, not raised.
+
+    Called first thing by an executable (:func:`deferred_main`): a stop that comes while
+    it still imports (seconds on a busy machine) then ends in the node's normal teardown
+    and exit 0, not in a KeyboardInterrupt traceback or death by the signal (exit -2).
+    """
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: _early_signals.append(number))
+
+
+def deferred_main(target: str) -> Callable[[], int]:
+    """A console-script entry point for ``'package.module:function'``.
+
+    It records stop signals, then imports the module and runs the function, so the
+    package's ``__init__`` (light) is all that runs before signals are handled.
+    """
+    module_name, _, function_name = target.partition(':')
+
+    def entry() -> int:
+        record_stop_signals()
+        return getattr(importlib.import_module(module_name), function_name)()
+
+    entry.__doc__ = f'Run {target}, stop signals recorded from the first import on.'
+    return entry
+
+
 def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]:
-    """``rclpy.init`` without rclpy's signal handlers; returns the list a signal fills."""
+    """``rclpy.init`` without rclpy's signal handlers; returns the list a signal fills
+    (already holding any stop signal that came since :func:`record_stop_signals`)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=None if args is None else list(args),
                signal_handler_options=SignalHandlerOptions.NO)
-    received: list[int] = []
+    received: list[int] = list(_early_signals)
+    _early_signals.clear()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: received.append(number))
     return received

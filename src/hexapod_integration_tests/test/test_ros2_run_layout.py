@@ -9,6 +9,7 @@ there and start (``--help`` exits 0 with a usage line), and nothing undocumented
 from __future__ import annotations
 
 import os
+import signal
 import pathlib
 import subprocess
 
@@ -61,3 +62,32 @@ def test_no_undocumented_executables(package: str) -> None:
     installed = {p.name for p in lib.iterdir() if p.is_file()}
     assert installed == set(DOCUMENTED[package]), (
         f'{package}: installed {sorted(installed)}, documented {sorted(DOCUMENTED[package])}')
+
+
+#: The nodes a graph runs: started with no arguments they come up (sim, installed policy).
+GRAPH_NODES = [('hexapod_sim_bridge', 'sim_bridge'), ('hexapod_policy', 'policy_node'),
+               ('hexapod_rtmg', 'rtmg_node')]
+
+
+@pytest.mark.parametrize(('package', 'name'), GRAPH_NODES)
+@pytest.mark.parametrize('delay_s', [0.2, 3.0])
+def test_a_stop_during_start_up_is_a_clean_exit(package: str, name: str, delay_s: float) -> None:
+    """bringup stops a graph with SIGINT, maybe while a node still imports MuJoCo or
+    onnxruntime (seconds on a loaded machine): that node must tear down and exit 0, not
+    die of the signal (-2: Python re-raises an uncaught KeyboardInterrupt as SIGINT)."""
+    proc = subprocess.Popen([str(_executable(package, name))], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        try:
+            proc.wait(timeout=delay_s)
+        except subprocess.TimeoutExpired:
+            pass
+        assert proc.poll() is None, f'{name} exited by itself: {proc.stderr.read()[-2000:]}'
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, f'{name} exit {proc.returncode}: {err[-2000:]}'
+    assert 'Traceback' not in err, err[-2000:]

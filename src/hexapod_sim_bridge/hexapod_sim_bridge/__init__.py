@@ -13,3 +13,8 @@ import os
 
 if 'MUJOCO_GL' not in os.environ and ctypes.util.find_library('OSMesa'):
     os.environ['MUJOCO_GL'] = 'osmesa'
+
+from hexapod_description.ros_spin import deferred_main  # noqa: E402 (after the set-up above)
+
+#: The ``sim_bridge`` executable: stop signals are handled from before the node's imports.
+sim_bridge = deferred_main('hexapod_sim_bridge.sim_bridge_node:main')
