@@ -231,8 +231,21 @@ def bench_latency(model_path: str, trigger: str, seconds: float) -> dict:
     return figures
 
 
-def bench_jitter(model_path: str, seconds: float, load: bool) -> dict:
-    """Command-stamp period of the installed node on wall time, as its own process."""
+def _cpu_times() -> tuple[float, float]:
+    """(steal, total) jiffies of all CPUs since boot, from /proc/stat."""
+    fields = [float(v) for v in open('/proc/stat').readline().split()[1:]]
+    return fields[7] if len(fields) > 7 else 0.0, sum(fields)
+
+
+def _steal_share(since: tuple[float, float]) -> float:
+    """Share of CPU time the hypervisor took (VM steal) since ``_cpu_times()`` was ``since``."""
+    steal, total = _cpu_times()
+    return round((steal - since[0]) / (total - since[1]), 4) if total > since[1] else 0.0
+
+
+def bench_jitter(model_path: str, seconds: float, load: bool, realtime: str = '') -> dict:
+    """Command-stamp period of the installed node on wall time, as its own process
+    (``realtime``: its ``HEXAPOD_REALTIME``, as robot.yaml gives it)."""
     import rclpy
     from ament_index_python.packages import get_package_prefix
     from rclpy.executors import SingleThreadedExecutor
@@ -243,8 +256,9 @@ def bench_jitter(model_path: str, seconds: float, load: bool) -> dict:
     exe = os.path.join(get_package_prefix('hexapod_policy'), 'lib', 'hexapod_policy',
                        'policy_node')
     busy = (subprocess.Popen([sys.executable, '-c', 'while True: pass']) if load else None)
+    env = {**os.environ, 'HEXAPOD_REALTIME': realtime}
     node_proc = subprocess.Popen([exe, '--ros-args', '-p', f'model_path:={model_path}',
-                                  '-p', 'autostart:=true'],
+                                  '-p', 'autostart:=true'], env=env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     bench = Node('bench_policy_jitter')
@@ -273,6 +287,7 @@ def bench_jitter(model_path: str, seconds: float, load: bool) -> dict:
     while len(stamps) < 50 and time.monotonic() < deadline:
         time.sleep(0.1)
     first = len(stamps)
+    cpu_start = _cpu_times()
     time.sleep(seconds)
     window = np.array(stamps[first:])
     node_proc.send_signal(signal.SIGINT)
@@ -288,7 +303,10 @@ def bench_jitter(model_path: str, seconds: float, load: bool) -> dict:
     jitter = np.abs(periods - 0.02)
     return {'period_mean_ms': round(float(periods.mean() * 1e3), 4),
             'jitter_abs_ms': _percentiles(jitter, 1e3),
-            'periods_over_30ms': int(np.sum(periods > 0.03))}
+            'periods_over_25ms': int(np.sum(periods > 0.025)),
+            'periods_over_30ms': int(np.sum(periods > 0.03)),
+            'periods': int(periods.size), 'realtime': realtime or 'off',
+            'steal_share': _steal_share(cpu_start)}
 
 
 def main(out_dir: pathlib.Path) -> dict:
@@ -300,8 +318,14 @@ def main(out_dir: pathlib.Path) -> dict:
         path = testing.save_model(testing.mlp_model(seed=0), pathlib.Path(tmp) / 'mlp.onnx')
         figures['latency'] = {trigger: bench_latency(path, trigger, latency_s)
                               for trigger in ('timer', 'joint_states')}
-        figures['jitter'] = {'idle': bench_jitter(path, jitter_s, load=False),
-                             'other_core_loaded': bench_jitter(path, jitter_s, load=True)}
+        figures['jitter'] = {
+            'idle': bench_jitter(path, jitter_s, load=False),
+            'other_core_loaded': bench_jitter(path, jitter_s, load=True),
+            # robot.yaml's policy_node settings, on this machine's last CPU.
+            'other_core_loaded_realtime': bench_jitter(
+                path, jitter_s, load=True,
+                realtime=f'priority=80,cpus={max(os.sched_getaffinity(0))},lock_memory=1,'
+                         f'gc=freeze')}
     figures['config'] = {'latency_s': latency_s, 'jitter_s': jitter_s, 'cpus': os.cpu_count(),
                          'latency_stale_periods': LATENCY_STALE_PERIODS}
     rows = [

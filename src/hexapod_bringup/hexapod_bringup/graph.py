@@ -22,6 +22,7 @@ from typing import IO, Any, Callable, Mapping
 
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from hexapod_description.realtime import ENV_VAR as REALTIME_ENV, RealtimeError, RealtimeSettings
 
 LOG = logging.getLogger('hexapod_bringup.graph')
 
@@ -43,6 +44,9 @@ class NodeSpec:
     required: bool = True  #: the graph stops when a required node exits
     respawn: bool = False  #: restart the node when it exits (not for required nodes)
     max_respawns: int = 3  #: give up restarting after this many exits
+    #: Real-time settings of the process (``HEXAPOD_REALTIME``, hexapod_description.realtime),
+    #: e.g. ``priority=80,cpus=3,lock_memory=1,gc=freeze``; '' = normal scheduling.
+    realtime: str = ''
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,7 +78,12 @@ def parse_graph(data: Mapping[str, Any], source: str = '<graph>') -> GraphSpec:
         fields['params'] = tuple(fields.get('params', ()))
         fields['args'] = tuple(str(a) for a in fields.get('args', ()))
         fields['overrides'] = dict(fields.get('overrides') or {})
+        fields['realtime'] = str(fields.get('realtime') or '')
         node = NodeSpec(**fields)
+        try:
+            RealtimeSettings.parse(node.realtime)
+        except RealtimeError as exc:
+            raise GraphError(f'{source}: node {node.name}: realtime: {exc}') from exc
         if node.required and node.respawn:
             raise GraphError(f'{source}: node {node.name}: a required node cannot respawn')
         nodes.append(node)
@@ -219,6 +228,8 @@ class GraphRunner:
     def _spawn(self, spec: NodeSpec, argv: list[str],
                out: IO[bytes] | None) -> subprocess.Popen[bytes]:
         env = {**os.environ, **self.graph.env}
+        if spec.realtime:
+            env[REALTIME_ENV] = spec.realtime
         LOG.info('starting %s: %s', spec.name, ' '.join(argv))
         return subprocess.Popen(
             argv, env=env, stdout=out, stderr=subprocess.STDOUT if out else None,

@@ -32,6 +32,8 @@ def test_shipped_graphs_resolve_every_executable_and_params_file(name: str) -> N
     ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e'}] * 2}, 'duplicate'),
     ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e', 'respawn': True}]},
      'cannot respawn'),
+    ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e', 'realtime': 'priority=120'}]},
+     'node a: realtime: priority must be 0-99'),
 ])
 def test_invalid_graphs_name_the_problem(data: dict, message: str) -> None:
     with pytest.raises(GraphError, match=message):

@@ -4,7 +4,7 @@ import os
 import signal
 import time
 
-from hexapod_bringup.graph import GraphRunner, load_graph
+from hexapod_bringup.graph import GraphRunner, load_graph, parse_graph
 
 
 def wait_for(predicate, limit_s: float) -> bool:
@@ -42,3 +42,26 @@ def test_a_dead_required_node_stops_the_graph_with_its_name(tmp_path) -> None:
         codes = runner.stop()
     assert codes['rtmg_node'] == -signal.SIGKILL
     assert codes['sim_bridge'] == 0
+
+
+def test_a_nodes_realtime_entry_reaches_its_process(tmp_path) -> None:
+    """robot.yaml's ``realtime:`` lines: the node gets the scheduling (as root, as here, or
+    with the systemd unit's LimitRTPRIO), or says in its log why not."""
+    graph = parse_graph({'name': 'rt', 'nodes': [
+        {'name': 'rtmg_node', 'package': 'hexapod_rtmg', 'executable': 'rtmg_node',
+         'realtime': 'priority=3,gc=freeze'}]})
+    runner = GraphRunner(graph, log_dir=tmp_path)
+    runner.start()
+    log = tmp_path / 'rtmg_node.log'
+    try:
+        assert wait_for(lambda: 'real-time: gc frozen' in log.read_text(), 30.0), \
+            log.read_text()[-2000:]
+        policy = os.sched_getscheduler(runner.pids()['rtmg_node'])
+    finally:
+        codes = runner.stop()
+    text = log.read_text()
+    if 'SCHED_FIFO priority 3 refused' in text:
+        assert policy == os.SCHED_OTHER
+    else:
+        assert 'real-time: SCHED_FIFO priority 3' in text and policy == os.SCHED_FIFO, text
+    assert codes == {'rtmg_node': 0}

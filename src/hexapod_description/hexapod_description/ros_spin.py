@@ -14,10 +14,15 @@ import importlib
 import signal
 from typing import Any, Callable, Sequence
 
+from hexapod_description import realtime
+
 #: How long one wait for work lasts before the stop flag is read again (s).
 SPIN_TIMEOUT_S = 0.1
 
 
+#: What :func:`init_without_signal_handlers` applied of ``HEXAPOD_REALTIME`` (logged by
+#: :func:`spin_until_signal` through the node's logger).
+_realtime_notes: list[str] = []
 #: Stop signals received between :func:`record_stop_signals` and
 #: :func:`init_without_signal_handlers` (while a node imports MuJoCo or onnxruntime).
 _early_signals: list[int] = []
@@ -56,6 +61,13 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    try:
+        settings = realtime.from_environment()  # a typo in the robot's settings stops here
+    except realtime.RealtimeError as exc:
+        raise SystemExit(f'{realtime.ENV_VAR}: {exc}') from exc
+    # Before rclpy.init: the DDS threads it starts inherit the scheduling (Linux applies
+    # it per thread), so a sample is not held up in a normal-priority receive thread.
+    _realtime_notes[:] = realtime.apply_scheduling(settings)
     rclpy.init(args=None if args is None else list(args),
                signal_handler_options=SignalHandlerOptions.NO)
     received: list[int] = list(_early_signals)
@@ -72,6 +84,11 @@ def spin_until_signal(node: Any, received: list[int]) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    # The node is built: freeze what start-up made, and say what scheduling it got.
+    for note in _realtime_notes + realtime.settle_gc(realtime.from_environment()):
+        log = node.get_logger().warning if 'refused' in note else node.get_logger().info
+        log(f'real-time: {note}')
+    _realtime_notes.clear()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

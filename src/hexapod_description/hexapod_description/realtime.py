@@ -1,0 +1,148 @@
+"""Real-time scheduling of a node process: SCHED_FIFO, CPU affinity, locked memory, GC.
+
+A 50 Hz loop in Python on a loaded computer misses its deadline when the kernel runs
+something else first (CPU starvation), when it pages, and when the garbage collector walks
+every long-lived object. The settings come from the environment variable
+``HEXAPOD_REALTIME`` (``bringup`` sets it per node from the graph file's ``realtime:``
+entry), e.g. ``priority=80,cpus=2-3,lock_memory=1,gc=freeze``:
+
+* ``priority`` (1-99): SCHED_FIFO at that priority (0, the default: normal scheduling);
+  needs CAP_SYS_NICE or an RLIMIT_RTPRIO (systemd ``LimitRTPRIO``);
+* ``cpus``: CPU affinity (``2``, ``2-3``, ``0,2``);
+* ``lock_memory`` (0/1): ``mlockall`` of current and future pages (``LimitMEMLOCK``);
+* ``gc=freeze``: after start-up, one full collection and ``gc.freeze()``: the objects
+  alive then (modules, the node, its buffers) are never scanned again, so a collection in
+  the loop only walks what the loop itself allocated.
+
+Refusals (no permission, no such CPU) are reported and the node runs on with what it got:
+a robot is better off slower than not running. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import dataclasses
+import gc
+import os
+
+ENV_VAR = 'HEXAPOD_REALTIME'
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+class RealtimeError(ValueError):
+    """A ``HEXAPOD_REALTIME`` text that does not parse (the message says what is wrong)."""
+
+
+def _parse_cpus(text: str) -> tuple[int, ...]:
+    cpus: set[int] = set()
+    for part in text.split(':'):
+        low, _, high = part.partition('-')
+        try:
+            first, last = int(low), int(high or low)
+        except ValueError as exc:
+            raise RealtimeError(f'cpus: {text!r} is not a CPU list like 2, 2-3 or 0:2') from exc
+        if first < 0 or last < first:
+            raise RealtimeError(f'cpus: {part!r} is not a CPU range')
+        cpus.update(range(first, last + 1))
+    return tuple(sorted(cpus))
+
+
+@dataclasses.dataclass(frozen=True)
+class RealtimeSettings:
+    """What :func:`apply` asks of the kernel and of the garbage collector."""
+
+    #: SCHED_FIFO priority, 1-99; 0 keeps normal scheduling.
+    priority: int = 0
+    #: CPUs the process may run on; empty keeps the inherited affinity.
+    cpus: tuple[int, ...] = ()
+    #: Lock current and future pages in RAM.
+    lock_memory: bool = False
+    #: Collect once after start-up and freeze what is alive then.
+    freeze_gc: bool = False
+
+    @property
+    def requested(self) -> bool:
+        return bool(self.priority or self.cpus or self.lock_memory or self.freeze_gc)
+
+    @classmethod
+    def parse(cls, text: str) -> 'RealtimeSettings':
+        """``priority=80,cpus=2-3,lock_memory=1,gc=freeze`` (any subset; '' = nothing).
+
+        CPU lists use ``:`` between items inside the comma-separated text (``cpus=0:2``).
+        """
+        values: dict[str, object] = {}
+        for item in filter(None, (part.strip() for part in text.split(','))):
+            key, sep, value = item.partition('=')
+            if not sep:
+                raise RealtimeError(f'{item!r} is not key=value')
+            if key == 'priority':
+                if not value.isdigit() or not 0 <= int(value) <= 99:
+                    raise RealtimeError(f'priority must be 0-99, got {value!r}')
+                values['priority'] = int(value)
+            elif key == 'cpus':
+                values['cpus'] = _parse_cpus(value)
+            elif key == 'lock_memory':
+                if value not in ('0', '1'):
+                    raise RealtimeError(f'lock_memory must be 0 or 1, got {value!r}')
+                values['lock_memory'] = value == '1'
+            elif key == 'gc':
+                if value not in ('freeze', 'default'):
+                    raise RealtimeError(f'gc must be freeze or default, got {value!r}')
+                values['freeze_gc'] = value == 'freeze'
+            else:
+                raise RealtimeError(f'unknown key {key!r} (priority, cpus, lock_memory, gc)')
+        return cls(**values)  # type: ignore[arg-type]
+
+    def to_text(self) -> str:
+        """The ``HEXAPOD_REALTIME`` text of these settings (what ``bringup`` exports)."""
+        parts = []
+        if self.priority:
+            parts.append(f'priority={self.priority}')
+        if self.cpus:
+            parts.append('cpus=' + ':'.join(str(c) for c in self.cpus))
+        if self.lock_memory:
+            parts.append('lock_memory=1')
+        if self.freeze_gc:
+            parts.append('gc=freeze')
+        return ','.join(parts)
+
+
+def from_environment(environ: dict[str, str] | None = None) -> RealtimeSettings:
+    """The settings in ``HEXAPOD_REALTIME`` (none when unset)."""
+    return RealtimeSettings.parse((os.environ if environ is None else environ).get(ENV_VAR, ''))
+
+
+def apply_scheduling(settings: RealtimeSettings) -> list[str]:
+    """Affinity, SCHED_FIFO and locked memory for this process; one line per outcome."""
+    notes = []
+    if settings.cpus:
+        try:
+            os.sched_setaffinity(0, settings.cpus)
+            notes.append(f'CPU affinity {list(settings.cpus)}')
+        except OSError as exc:
+            notes.append(f'CPU affinity {list(settings.cpus)} refused: {exc.strerror}')
+    if settings.priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.priority))
+            notes.append(f'SCHED_FIFO priority {settings.priority}')
+        except OSError as exc:
+            notes.append(f'SCHED_FIFO priority {settings.priority} refused: {exc.strerror} '
+                         f'(needs CAP_SYS_NICE or LimitRTPRIO)')
+    if settings.lock_memory:
+        libc = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
+            notes.append('memory locked')
+        else:
+            notes.append(f'memory lock refused: {os.strerror(ctypes.get_errno())} '
+                         f'(needs CAP_IPC_LOCK or LimitMEMLOCK)')
+    return notes
+
+
+def settle_gc(settings: RealtimeSettings) -> list[str]:
+    """After start-up: collect once and freeze the survivors (when asked)."""
+    if not settings.freeze_gc:
+        return []
+    gc.collect()
+    gc.freeze()
+    return [f'gc frozen after start-up ({gc.get_freeze_count()} objects)']

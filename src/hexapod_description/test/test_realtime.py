@@ -1,0 +1,63 @@
+"""HEXAPOD_REALTIME: parsing, and what the kernel reports after applying it (in a child)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hexapod_description.realtime import RealtimeError, RealtimeSettings, from_environment
+
+
+def test_full_text_parses_and_round_trips() -> None:
+    settings = RealtimeSettings.parse('priority=80, cpus=2-3:5, lock_memory=1, gc=freeze')
+    assert settings == RealtimeSettings(priority=80, cpus=(2, 3, 5), lock_memory=True,
+                                        freeze_gc=True)
+    assert RealtimeSettings.parse(settings.to_text()) == settings
+    assert not RealtimeSettings.parse('').requested
+    assert from_environment({}) == RealtimeSettings()
+
+
+@pytest.mark.parametrize(('text', 'message'), [
+    ('priority=100', 'priority must be 0-99'),
+    ('priority=-1', 'priority must be 0-99'),
+    ('cpus=3-1', 'not a CPU range'),
+    ('cpus=a', 'not a CPU list'),
+    ('lock_memory=yes', 'lock_memory must be 0 or 1'),
+    ('gc=off', 'gc must be freeze or default'),
+    ('prio=5', "unknown key 'prio'"),
+    ('priority', 'not key=value'),
+])
+def test_bad_text_is_refused_naming_the_problem(text: str, message: str) -> None:
+    with pytest.raises(RealtimeError, match=message):
+        RealtimeSettings.parse(text)
+
+
+CHILD = '''
+import gc, json, os
+from hexapod_description.realtime import RealtimeSettings, apply_scheduling, settle_gc
+settings = RealtimeSettings.parse(os.environ['TEXT'])
+notes = apply_scheduling(settings) + settle_gc(settings)
+print(json.dumps({'notes': notes, 'policy': os.sched_getscheduler(0),
+                  'priority': os.sched_getparam(0).sched_priority,
+                  'cpus': sorted(os.sched_getaffinity(0)), 'frozen': gc.get_freeze_count()}))
+'''
+
+
+def test_applied_settings_are_what_the_kernel_reports_or_the_refusal_is_said() -> None:
+    """As root (this VM, the robot's systemd unit with LimitRTPRIO) the settings take; as
+    a plain user the node is told why not, and runs on with normal scheduling."""
+    cpu = min(os.sched_getaffinity(0))
+    env = {**os.environ, 'TEXT': f'priority=5,cpus={cpu},lock_memory=1,gc=freeze'}
+    out = subprocess.run([sys.executable, '-c', CHILD], env=env, capture_output=True,
+                         text=True, timeout=60, check=True).stdout
+    got = json.loads(out)
+    notes = ' | '.join(got['notes'])
+    assert got['cpus'] == [cpu] and f'CPU affinity [{cpu}]' in notes
+    if 'SCHED_FIFO priority 5 refused' in notes:
+        assert got['policy'] == os.SCHED_OTHER and 'CAP_SYS_NICE' in notes
+    else:
+        assert got['policy'] == os.SCHED_FIFO and got['priority'] == 5, notes
+    assert 'memory locked' in notes or 'memory lock refused' in notes
+    assert got['frozen'] > 1000 and 'gc frozen' in notes
