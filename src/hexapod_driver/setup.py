@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'driver_node = hexapod_driver:driver_node',
+            'driver_node = hexapod_driver:driver_node_entry',
             'dxl_emulator = hexapod_driver.emulator:main',
         ],
     },

@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'imu_node = hexapod_imu:imu_node',
+            'imu_node = hexapod_imu:imu_node_entry',
             'imu_emulator = hexapod_imu.emulator:main',
         ],
     },

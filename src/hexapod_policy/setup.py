@@ -26,7 +26,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'policy_node = hexapod_policy:policy_node',
+            'policy_node = hexapod_policy:policy_node_entry',
         ],
     },
 )

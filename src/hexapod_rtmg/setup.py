@@ -25,7 +25,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rtmg_node = hexapod_rtmg:rtmg_node',
+            'rtmg_node = hexapod_rtmg:rtmg_node_entry',
         ],
     },
 )

@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_bridge = hexapod_sim_bridge:sim_bridge',
+            'sim_bridge = hexapod_sim_bridge:sim_bridge_entry',
         ],
     },
 )

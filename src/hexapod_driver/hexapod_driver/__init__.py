@@ -3,4 +3,4 @@
 from hexapod_description.ros_spin import deferred_main
 
 #: The ``driver_node`` executable: stop signals are handled from before the node's imports.
-driver_node = deferred_main('hexapod_driver.driver_node:main')
+driver_node_entry = deferred_main('hexapod_driver.driver_node:main')

@@ -3,4 +3,4 @@
 from hexapod_description.ros_spin import deferred_main
 
 #: The ``rtmg_node`` executable: stop signals are handled from before the node's imports.
-rtmg_node = deferred_main('hexapod_rtmg.rtmg_node:main')
+rtmg_node_entry = deferred_main('hexapod_rtmg.rtmg_node:main')

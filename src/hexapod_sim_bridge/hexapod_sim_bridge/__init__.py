@@ -17,4 +17,4 @@ if 'MUJOCO_GL' not in os.environ and ctypes.util.find_library('OSMesa'):
 from hexapod_description.ros_spin import deferred_main  # noqa: E402 (after the set-up above)
 
 #: The ``sim_bridge`` executable: stop signals are handled from before the node's imports.
-sim_bridge = deferred_main('hexapod_sim_bridge.sim_bridge_node:main')
+sim_bridge_entry = deferred_main('hexapod_sim_bridge.sim_bridge_node:main')
