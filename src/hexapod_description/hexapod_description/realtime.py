@@ -71,7 +71,7 @@ class RealtimeSettings:
 
         CPU lists use ``:`` between items inside the comma-separated text (``cpus=0:2``).
         """
-        values: dict[str, object] = {}
+        settings = cls()
         for item in filter(None, (part.strip() for part in text.split(','))):
             key, sep, value = item.partition('=')
             if not sep:
@@ -79,20 +79,20 @@ class RealtimeSettings:
             if key == 'priority':
                 if not value.isdigit() or not 0 <= int(value) <= 99:
                     raise RealtimeError(f'priority must be 0-99, got {value!r}')
-                values['priority'] = int(value)
+                settings = dataclasses.replace(settings, priority=int(value))
             elif key == 'cpus':
-                values['cpus'] = _parse_cpus(value)
+                settings = dataclasses.replace(settings, cpus=_parse_cpus(value))
             elif key == 'lock_memory':
                 if value not in ('0', '1'):
                     raise RealtimeError(f'lock_memory must be 0 or 1, got {value!r}')
-                values['lock_memory'] = value == '1'
+                settings = dataclasses.replace(settings, lock_memory=value == '1')
             elif key == 'gc':
                 if value not in ('freeze', 'default'):
                     raise RealtimeError(f'gc must be freeze or default, got {value!r}')
-                values['freeze_gc'] = value == 'freeze'
+                settings = dataclasses.replace(settings, freeze_gc=value == 'freeze')
             else:
                 raise RealtimeError(f'unknown key {key!r} (priority, cpus, lock_memory, gc)')
-        return cls(**values)  # type: ignore[arg-type]
+        return settings
 
     def to_text(self) -> str:
         """The ``HEXAPOD_REALTIME`` text of these settings (what ``bringup`` exports)."""

@@ -135,6 +135,7 @@ class PolicyNode(Node):
         self._torque_limit = np.asarray(cfg.torque_limit)
         self._trigger = StepTrigger(cfg.control_period, cfg.loop_trigger == 'joint_states')
         self._trigger_stamp = None  # header stamp of the sample being answered
+        self._stale_stamps_reported = 0
         self._have_imu = False
         self._js_names: list[str] = list(JOINT_NAMES)
         self._js_perm = np.arange(NUM_JOINTS)
@@ -421,6 +422,13 @@ class PolicyNode(Node):
         status.hardware_id = 'hexapod'
         status.level = DiagnosticStatus.WARN if sup.state is State.SAFE else DiagnosticStatus.OK
         status.message = f'{sup.state.value}: {sup.reason}'
+        stale_stamps = self._trigger.stale_stamps
+        if stale_stamps > self._stale_stamps_reported and sup.state is not State.SAFE:
+            status.level = DiagnosticStatus.WARN
+            status.message += (f'; {stale_stamps - self._stale_stamps_reported} joint_states '
+                               f'with a zero or repeated stamp: stepping on the watchdog '
+                               f'timer, not on the samples')
+        self._stale_stamps_reported = stale_stamps
         figures = {
             'state': sup.state.value,
             'output': sup.output(now).value,
@@ -434,6 +442,7 @@ class PolicyNode(Node):
             'input_latency_mean_s': f'{self._latency_window.mean():.6f}',
             'input_latency_max_s': f'{self._latency_window.peak:.6f}',
             'missed_deadlines': str(self.missed_deadlines),
+            'joint_states_stale_stamps': str(stale_stamps),
             'steps': str(self.steps),
             'cmd_vel_fresh': str(sup.command_fresh(now)).lower(),
             'command_limit': ' '.join(f'{v:.3f}' for v in self._cmd_limit),

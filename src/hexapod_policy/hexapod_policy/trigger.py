@@ -33,6 +33,10 @@ class StepTrigger:
         self._last_trigger_stamp: float | None = None
         self._by_sample = False
         self._armed = False
+        #: Samples whose stamp was zero or not newer than the last triggering one: they
+        #: cannot start a step, so a driver that does not stamp leaves the loop to the
+        #: watchdog timer (up to 1.5 periods late). Counted for the diagnostics.
+        self.stale_stamps = 0
 
     @property
     def last_trigger_stamp(self) -> float | None:
@@ -40,8 +44,10 @@ class StepTrigger:
         return self._last_trigger_stamp
 
     def reset(self) -> None:
-        """Forget the previous step (the clock jumped back)."""
+        """Forget the previous step and sample (the clock jumped back: a sim reset's new
+        samples are stamped earlier than the old ones and must trigger again)."""
         self._last_step = None
+        self._last_trigger_stamp = None
 
     def stepped(self, now: float) -> None:
         """Record that a step ran at ``now`` (whoever started it)."""
@@ -50,6 +56,10 @@ class StepTrigger:
     def on_sample(self, stamp: float) -> bool:
         """A valid joint_states sample stamped ``stamp`` arrived: step now?"""
         if not self.on_samples:
+            return False
+        if stamp <= 0.0 or (self._last_trigger_stamp is not None
+                            and stamp <= self._last_trigger_stamp):
+            self.stale_stamps += 1
             return False
         if (self._last_trigger_stamp is not None
                 and stamp - self._last_trigger_stamp < MIN_TRIGGER_PERIODS * self.period):

@@ -336,6 +336,35 @@ def test_diagnostics_report_loop_inputs_and_state(harness):
         assert key in figures
 
 
+def test_unstamped_joint_states_are_said_on_diagnostics(harness):
+    """A driver that leaves header.stamp at zero cannot trigger steps (the watchdog timer
+    steps instead, up to 1.5 periods late): the node must say so, not degrade silently."""
+    robot = harness.robot
+    stamped = robot.joint_state_msg
+
+    def unstamped():
+        msg = stamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 0
+        return msg
+
+    robot.joint_state_msg = unstamped
+    node = harness.start_policy(testing.slice_copy_model([]), autostart=True,
+                                loop_trigger='joint_states')
+    wait_state(node, State.ACTIVE)
+    robot.advance(1.2)
+
+    def warned():
+        return [(s, {kv.key: kv.value for kv in s.values}) for m in list(robot.diagnostics)
+                for s in m.status if s.name == 'policy_node: policy'
+                and 'zero or repeated stamp' in s.message]
+
+    wait_for(lambda: warned(), 'a diagnostics message about the stamps')
+    status, figures = warned()[-1]
+    assert status.level == DiagnosticStatus.WARN
+    assert int(figures['joint_states_stale_stamps']) > 10
+    assert node.supervisor.state is State.ACTIVE  # still running, on the timer
+
+
 def test_joint_states_triggered_loop_steps_once_per_period(harness):
     """loop_trigger=joint_states: 100 Hz sensors are decimated to one step per period."""
     robot = harness.robot

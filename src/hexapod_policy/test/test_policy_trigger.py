@@ -77,3 +77,20 @@ def test_a_reset_steps_on_the_next_tick() -> None:
     assert not trigger.on_timer(1.001)
     trigger.reset()
     assert trigger.on_timer(0.0)
+
+
+def test_zero_or_repeated_stamps_never_trigger_and_are_counted() -> None:
+    """A driver that does not stamp its samples: the timer steps, and the count says why."""
+    trigger = StepTrigger(PERIOD, on_samples=True)
+    assert run(trigger, [('sample', 0.0)] * 5) == []
+    assert trigger.stale_stamps == 5
+    assert run(trigger, [('sample', 1.0), ('sample', 1.0), ('sample', 0.99)]) == [1.0]
+    assert trigger.stale_stamps == 7
+
+
+def test_after_a_reset_earlier_stamps_trigger_again() -> None:
+    trigger = StepTrigger(PERIOD, on_samples=True)
+    assert run(trigger, [('sample', 5.0)]) == [5.0]
+    trigger.reset()  # the sim was reset: its clock starts again at 0
+    assert run(trigger, [('sample', 0.02), ('sample', 0.04)]) == [0.02, 0.04]
+    assert trigger.stale_stamps == 0
