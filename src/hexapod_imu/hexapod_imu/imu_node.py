@@ -250,14 +250,17 @@ class ImuNode(Node):
         if status.state is not LinkState.STREAMING:
             reason = status.last_error or 'connecting'
             return DiagnosticStatus.ERROR, f'{status.state.value}: {reason}'
+        # Both warnings when both apply: noisy lines are what makes the data go stale.
+        warnings = []
         if age is None or age > self.settings.stale_after_s:
             since = 'no sample yet' if age is None else f'last sample {age:.2f} s ago'
-            return DiagnosticStatus.WARN, f'stale: {since}'
+            warnings.append(f'stale: {since}')
         dropped = sum(drops.values())
         if dropped and dropped > self.settings.warn_drop_fraction * (ok + dropped):
             worst = max(drops, key=lambda reason: drops[reason])
-            return DiagnosticStatus.WARN, (
-                f'{dropped} drops against {ok} good lines (most: {worst})')
+            warnings.append(f'{dropped} drops against {ok} good lines (most: {worst})')
+        if warnings:
+            return DiagnosticStatus.WARN, '; '.join(warnings)
         return DiagnosticStatus.OK, 'streaming'
 
 

@@ -133,8 +133,11 @@ def test_bad_lines_are_counted_by_reason_and_never_fatal(emulator, start_node, l
     counted = {r.value: int(values[f'drops_{r.value}']) for r in DropReason}
     assert counted == injected
     assert values['connects'] == '1' and values['state'] == 'streaming'
-    warned = latest_diag(listener, faults_on, lambda s, v: s.level == DiagnosticStatus.WARN)
-    assert warned is not None and 'drops against' in warned[0].message
+    # The WARN that names the drops (the latest WARN may be a later window's staleness
+    # alone, on a loaded machine).
+    warned = latest_diag(listener, faults_on, lambda s, v: s.level == DiagnosticStatus.WARN
+                         and 'drops against' in s.message)
+    assert warned is not None, [s.message for s in listener.diag_since(faults_on)]
     check_against_truth(during[-10:], list(emulator.history))
     assert node.alive()
 
