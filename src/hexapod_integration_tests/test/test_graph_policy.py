@@ -83,7 +83,10 @@ def test_sim_bridge_death_sends_the_policy_to_safe(tmp_path) -> None:
             rclpy.spin_once(probe, timeout_sec=0.02)
     messages = [m for _, m in probe.policy_status]
     assert probe.state() == 'safe', messages[-3:]
-    assert 'stale' in messages[-1] and 'joint_states' in messages[-1], messages[-1]
+    # Both of the bridge's sensor streams stop; whichever the supervisor finds stale first
+    # (imu/data goes out just before joint_states, but either may be the last one taken).
+    assert 'stale' in messages[-1] and (
+        'joint_states' in messages[-1] or 'imu/data' in messages[-1]), messages[-1]
 
 
 @pytest.mark.slow
