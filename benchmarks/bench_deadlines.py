@@ -115,6 +115,7 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
     """One real-time sim graph run; figures of both streams and of the nodes' CPU use."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
@@ -131,9 +132,24 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
     rclpy.init()
     probe = rclpy.create_node('bench_deadlines_probe')
     arrivals: dict[str, list[float]] = {'joint_states': [], 'joint_effort_cmd': []}
-    probe.create_subscription(JointState, 'joint_states',
-                              lambda _m: arrivals['joint_states'].append(time.monotonic()),
-                              qos_profile_sensor_data)
+    # joint_states by its header stamp (the bridge's publication time, wall clock here): a
+    # gap is the bridge's, not this probe's scheduling. The policy's commands carry the
+    # sample's stamp, so they are timed at arrival (what a downstream node sees), and the
+    # policy's own account comes from its diagnostics.
+    offset = time.monotonic() - time.time()
+    probe.create_subscription(
+        JointState, 'joint_states',
+        lambda m: arrivals['joint_states'].append(
+            m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec + offset),
+        qos_profile_sensor_data)
+    policy_figures: dict[str, str] = {}
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith('policy_node'):
+                policy_figures.update({kv.key: kv.value for kv in status.values})
+
+    probe.create_subscription(DiagnosticArray, 'diagnostics', on_diagnostics, 10)
     probe.create_subscription(JointState, 'joint_effort_cmd',
                               lambda _m: arrivals['joint_effort_cmd'].append(time.monotonic()),
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -150,6 +166,8 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
         for stream in arrivals.values():
             stream.clear()
         cpu0 = _cpu_times()
+        missed0 = int(policy_figures.get('missed_deadlines', 0))
+        steps0 = int(policy_figures.get('steps', 0))
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
@@ -170,7 +188,11 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
                'joint_states (sim_bridge)': _gaps(arrivals['joint_states'], sampler,
                                                   'sim_bridge'),
                'joint_effort_cmd (policy_node)': _gaps(arrivals['joint_effort_cmd'], sampler,
-                                                       'policy_node')}
+                                                       'policy_node'),
+               'policy_missed_deadlines': int(policy_figures.get('missed_deadlines', 0))
+               - missed0,
+               'policy_steps': int(policy_figures.get('steps', 0)) - steps0,
+               'policy_state_at_end': policy_figures.get('state', '?')}
     for name in sampler.samples:
         on_cpu, waiting = sampler.during(name, sampler.samples[name][0][0],
                                          sampler.samples[name][-1][0])
@@ -192,6 +214,9 @@ def main(out_dir: pathlib.Path) -> dict:
             LOG.info('%-24s %-32s p99 %6.2f ms  max %6.1f ms  gaps %3d %s', cond, stream,
                      s['period_p99_ms'], s['period_max_ms'], s['gaps_over_40ms'],
                      s['gap_kinds'])
+        LOG.info('%-24s policy: %d missed deadlines in %d steps, %s at the end', cond,
+                 figures[cond]['policy_missed_deadlines'], figures[cond]['policy_steps'],
+                 figures[cond]['policy_state_at_end'])
     return figures
 
 
