@@ -13,6 +13,7 @@ and, per segment, the mean speeds of both: the difference is what the ROS layer 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import os
@@ -31,6 +32,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from hexapod_description.model import STAIRS_COURSES
+from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
 from hexapod_bringup.reference import run_reference
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
@@ -197,6 +199,16 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     return scenario.rec, reason
 
 
+def with_realtime(graph: GraphSpec, settings: str) -> GraphSpec:
+    """``graph`` with every node's ``realtime:`` set to ``settings`` (validated)."""
+    try:
+        RealtimeSettings.parse(settings)
+    except RealtimeError as exc:
+        raise GraphError(f'--realtime: {exc}') from exc
+    return dataclasses.replace(graph, nodes=tuple(
+        dataclasses.replace(node, realtime=settings) for node in graph.nodes))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='run_sim', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -210,6 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help='record out/sim/video.gif (needs Debian libosmesa6)')
     parser.add_argument('--timeout', type=float, default=180.0,
                         help='wall-clock limit of the whole run (s)')
+    parser.add_argument('--realtime', default='', metavar='SETTINGS',
+                        help='real-time settings for every node of the graph, as a graph '
+                             "file's realtime: entry (e.g. priority=80,gc=freeze); needs "
+                             'root or an RLIMIT_RTPRIO, else the nodes say why not')
     return parser
 
 
@@ -251,6 +267,8 @@ def main(args: list[str] | None = None) -> int:
     try:
         controller, model = choose_controller(opts.controller, opts.model)
         graph = load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
+        if opts.realtime:
+            graph = with_realtime(graph, opts.realtime)
     except GraphError as exc:
         LOG.error('%s', exc)
         return 2

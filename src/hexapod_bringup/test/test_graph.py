@@ -57,3 +57,12 @@ def test_parse_set_reads_yaml_values() -> None:
         'sim_bridge': {'scene': 'rough', 'kp': 40}, 'policy_node': {'autostart': False}}
     with pytest.raises(GraphError):
         parse_set(['noequals'])
+
+
+def test_run_sims_realtime_option_reaches_every_node_and_is_validated() -> None:
+    from hexapod_bringup.run_sim import with_realtime
+
+    graph = with_realtime(load_graph('sim_policy'), 'priority=80,gc=freeze')
+    assert {n.realtime for n in graph.nodes} == {'priority=80,gc=freeze'}
+    with pytest.raises(GraphError, match='--realtime: priority must be 0-99'):
+        with_realtime(load_graph('sim_policy'), 'priority=500')
