@@ -9,9 +9,10 @@ there and start (``--help`` exits 0 with a usage line), and nothing undocumented
 from __future__ import annotations
 
 import os
-import signal
 import pathlib
+import signal
 import subprocess
+import time
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
@@ -64,24 +65,44 @@ def test_no_undocumented_executables(package: str) -> None:
         f'{package}: installed {sorted(installed)}, documented {sorted(DOCUMENTED[package])}')
 
 
-#: The nodes a graph runs: started with no arguments they come up (sim, installed policy).
-GRAPH_NODES = [('hexapod_sim_bridge', 'sim_bridge'), ('hexapod_policy', 'policy_node'),
-               ('hexapod_rtmg', 'rtmg_node')]
+#: The nodes a graph runs (started with no arguments they come up: sim, installed policy),
+#: with a shared library that only their node module's imports load.
+GRAPH_NODES = [('hexapod_sim_bridge', 'sim_bridge', 'mujoco'),
+               ('hexapod_policy', 'policy_node', 'onnxruntime'),
+               ('hexapod_rtmg', 'rtmg_node', '_rclpy_pybind11')]
 
 
-@pytest.mark.parametrize(('package', 'name'), GRAPH_NODES)
-@pytest.mark.parametrize('delay_s', [0.2, 3.0])
-def test_a_stop_during_start_up_is_a_clean_exit(package: str, name: str, delay_s: float) -> None:
+def _mapped(pid: int, library: str) -> bool:
+    try:
+        return library in pathlib.Path(f'/proc/{pid}/maps').read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize(('package', 'name', 'library'), GRAPH_NODES)
+@pytest.mark.parametrize('when', ['importing', 'running'])
+def test_a_stop_during_start_up_is_a_clean_exit(package: str, name: str, library: str,
+                                                when: str) -> None:
     """bringup stops a graph with SIGINT, maybe while a node still imports MuJoCo or
     onnxruntime (seconds on a loaded machine): that node must tear down and exit 0, not
-    die of the signal (-2: Python re-raises an uncaught KeyboardInterrupt as SIGINT)."""
+    die of the signal (-2: Python re-raises an uncaught KeyboardInterrupt as SIGINT).
+
+    The guarantee starts at the entry point (``ros_spin.deferred_main``): before it the
+    interpreter and the console-script wrapper run, which no code of ours can cover. So the
+    signal goes out once the node module's imports have begun (its library is mapped),
+    or 3 s later."""
     proc = subprocess.Popen([str(_executable(package, name))], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        try:
-            proc.wait(timeout=delay_s)
-        except subprocess.TimeoutExpired:
-            pass
+        deadline = time.monotonic() + 60.0
+        while not _mapped(proc.pid, library) and proc.poll() is None:
+            assert time.monotonic() < deadline, f'{name} never loaded {library}'
+            time.sleep(0.005)
+        if when == 'running':
+            try:
+                proc.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                pass
         assert proc.poll() is None, f'{name} exited by itself: {proc.stderr.read()[-2000:]}'
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
