@@ -51,7 +51,7 @@ def deferred_main(target: str) -> Callable[[], int]:
         record_stop_signals()
         return getattr(importlib.import_module(module_name), function_name)()
 
-    entry.__doc__ = f'Run {target}, stop signals recorded from the first import on.'
+    entry.__doc__ = f'Run {target}, stop signals recorded before its module is imported.'
     return entry
 
 
