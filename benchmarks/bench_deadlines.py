@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from benchmarks.processes import cpu_times, steal_share
+
 LOG = logging.getLogger('bench_deadlines')
 #: A gap in a 50 Hz stream longer than this (s) is reported and attributed.
 GAP_S = 0.04
@@ -80,12 +82,6 @@ class Sampler(threading.Thread):
         first = before[-1] if len(before) else rows[0]
         last = after[0] if len(after) else rows[-1]
         return float(last[1] - first[1]), float(last[2] - first[2])
-
-
-def _cpu_times() -> tuple[float, float]:
-    """(steal, total) jiffies of all CPUs since boot, from /proc/stat."""
-    fields = [float(v) for v in open('/proc/stat').readline().split()[1:]]
-    return fields[7] if len(fields) > 7 else 0.0, sum(fields)
 
 
 def _gaps(arrivals: list[float], sampler: Sampler, source: str) -> dict:
@@ -165,13 +161,13 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
         sampler.start()
         for stream in arrivals.values():
             stream.clear()
-        cpu0 = _cpu_times()
+        cpu0 = cpu_times()
         missed0 = int(policy_figures.get('missed_deadlines', 0))
         steps0 = int(policy_figures.get('steps', 0))
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-        steal, total = _cpu_times()
+        steal = steal_share(cpu0)
         sampler.running = False
         sampler.join()
         states = runner.poll()
@@ -184,7 +180,7 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
         rclpy.try_shutdown()
     figures = {'realtime': realtime or 'off', 'busy_loop': load, 'seconds': seconds,
                'graph_failure': states,
-               'steal_share': round((steal - cpu0[0]) / max(total - cpu0[1], 1.0), 4),
+               'steal_share': steal,
                'joint_states (sim_bridge)': _gaps(arrivals['joint_states'], sampler,
                                                   'sim_bridge'),
                'joint_effort_cmd (policy_node)': _gaps(arrivals['joint_effort_cmd'], sampler,

@@ -42,6 +42,7 @@ import time
 
 import numpy as np
 
+from benchmarks.processes import cpu_times, steal_share
 from hexapod_description.constants import DEFAULT_JOINT_POS, JOINT_NAMES, NUM_JOINTS
 from hexapod_policy import testing
 from hexapod_policy.contract import PolicyContract
@@ -231,18 +232,6 @@ def bench_latency(model_path: str, trigger: str, seconds: float) -> dict:
     return figures
 
 
-def _cpu_times() -> tuple[float, float]:
-    """(steal, total) jiffies of all CPUs since boot, from /proc/stat."""
-    fields = [float(v) for v in open('/proc/stat').readline().split()[1:]]
-    return fields[7] if len(fields) > 7 else 0.0, sum(fields)
-
-
-def _steal_share(since: tuple[float, float]) -> float:
-    """Share of CPU time the hypervisor took (VM steal) since ``_cpu_times()`` was ``since``."""
-    steal, total = _cpu_times()
-    return round((steal - since[0]) / (total - since[1]), 4) if total > since[1] else 0.0
-
-
 def bench_jitter(model_path: str, seconds: float, load: bool, realtime: str = '') -> dict:
     """Command-stamp period of the installed node on wall time, as its own process
     (``realtime``: its ``HEXAPOD_REALTIME``, as robot.yaml gives it)."""
@@ -287,7 +276,7 @@ def bench_jitter(model_path: str, seconds: float, load: bool, realtime: str = ''
     while len(stamps) < 50 and time.monotonic() < deadline:
         time.sleep(0.1)
     first = len(stamps)
-    cpu_start = _cpu_times()
+    cpu_start = cpu_times()
     time.sleep(seconds)
     window = np.array(stamps[first:])
     node_proc.send_signal(signal.SIGINT)
@@ -306,7 +295,7 @@ def bench_jitter(model_path: str, seconds: float, load: bool, realtime: str = ''
             'periods_over_25ms': int(np.sum(periods > 0.025)),
             'periods_over_30ms': int(np.sum(periods > 0.03)),
             'periods': int(periods.size), 'realtime': realtime or 'off',
-            'steal_share': _steal_share(cpu_start)}
+            'steal_share': steal_share(cpu_start)}
 
 
 def main(out_dir: pathlib.Path) -> dict:
