@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import importlib
 import signal
+import sys
+import traceback
 from typing import Any, Callable, Sequence
 
 from hexapod_description import realtime
@@ -96,3 +98,66 @@ def spin_until_signal(node: Any, received: list[int]) -> None:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ExternalShutdownException:
         pass
+
+
+#: Exit status of every node executable (``--help`` documents them).
+EXIT_OK = 0  #: stopped by SIGINT / SIGTERM or an external shutdown; also --help
+EXIT_FAILED = 1  #: an unexpected error while running
+EXIT_REFUSED = 2  #: refused to start: arguments, parameters, model file or device set-up
+
+
+class StartupError(Exception):
+    """A node cannot start with what it was given; the message says what to fix."""
+
+
+def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = None,
+             start: Callable[[Any], None] | None = None) -> int:
+    """The ``main()`` of every node: ``--help``, init, build, spin, teardown, exit status.
+
+    Args:
+        table: the node's :class:`~hexapod_description.params.ParamTable` (``--help``,
+            the logger name of a refusal).
+        build: constructs the node; a ``ParameterError`` or :class:`StartupError` from
+            it is a refusal (logged FATAL, :data:`EXIT_REFUSED`).
+        args: a full argv (program name first), default ``sys.argv``.
+        start: called with the node before spinning (e.g. lifecycle autostart).
+    """
+    import rclpy
+    from rclpy.utilities import remove_ros_args
+
+    from hexapod_description.params import ParameterError
+
+    argv = list(sys.argv if args is None else args)
+    logger = rclpy.logging.get_logger(table.node)
+    try:
+        user_args = remove_ros_args(argv)[1:]
+    except Exception as exc:  # rclpy's RCLInvalidROSArgsError
+        logger.fatal(f'invalid --ros-args: {exc}. YAML reads a bare y, n, yes, no, on or off '
+                     'as a boolean: quote such strings')
+        return EXIT_REFUSED
+    if {'-h', '--help'} & set(user_args):
+        print(table.help_text())
+        return EXIT_OK
+    if user_args:
+        logger.fatal(f'unexpected arguments {user_args} (parameters go after --ros-args: '
+                     f'-p NAME:=VALUE; --help lists them)')
+        return EXIT_REFUSED
+    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
+    node = None
+    status = EXIT_OK
+    try:
+        node = build()
+        if start is not None:
+            start(node)
+        spin_until_signal(node, received)
+    except (ParameterError, StartupError) as exc:
+        logger.fatal(f'refusing to start: {exc}')
+        status = EXIT_REFUSED
+    except Exception:  # logged with its traceback, then a clear exit status
+        logger.fatal('failed:\n' + traceback.format_exc())
+        status = EXIT_FAILED
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

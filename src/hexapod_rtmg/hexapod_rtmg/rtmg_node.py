@@ -14,7 +14,6 @@ produce (an internal error) also goes to ``safe``. Leaving ``safe`` takes ``~/en
 
 from __future__ import annotations
 
-import argparse
 import collections
 import math
 import sys
@@ -22,52 +21,59 @@ import time
 from typing import Sequence
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from hexapod_description.constants import JOINT_NAMES
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
+from hexapod_description.diagnostics import KIND_SOFTWARE, DiagnosticsPublisher, Level, \
+    hardware_id
+from hexapod_description.params import Param, ParameterError, ParamTable
+from hexapod_description.ros_spin import run_node
+from hexapod_description.safety import SafetyState
 from hexapod_rtmg.generator import Rtmg
 from hexapod_rtmg.params import RtmgParams
 
-STANDBY, ACTIVE, SAFE = 'standby', 'active', 'safe'
 _DEFAULTS = RtmgParams()
-#: RtmgParams fields exposed as ROS parameters, with their descriptions.
-_GAIT_PARAMETERS: dict[str, str] = {
-    'gait_period': 'gait cycle period (s)',
-    'duty_factor': 'fraction of the cycle a leg is in stance, (0, 1)',
-    'swing_height': 'Bezier control-point height of the swing (m)',
-    'stance_width_offset': 'lateral offset of every foothold away from the body (m)',
-    'stance_height_offset': 'how much lower the footholds are, i.e. torso raised (m)',
-    'max_vx': 'forward speed limit, commands are clipped (m/s)',
-    'max_vy': 'lateral speed limit, commands are clipped (m/s)',
-    'max_wz': 'yaw-rate limit, commands are clipped (rad/s)',
-    'standstill_deadband': 'normalised |cmd| below which the swing height ramps to 0',
-}
+
+
+def _gait(name: str, description: str, **valid) -> Param:
+    """A gait parameter: default from :class:`RtmgParams`, which validates it too."""
+    return Param(name, float(getattr(_DEFAULTS, name)), description, **valid)
+
+
 #: Every parameter the node declares, in the order of config/rtmg.yaml.
-NODE_PARAMETERS: tuple[str, ...] = ('rate_hz', 'cmd_timeout', 'autostart', *_GAIT_PARAMETERS)
-USAGE = """Position-based baseline: publishes RTMG joint references on joint_position_cmd
-(sensor_msgs/JointState, 18 joints, position + velocity feed-forward) from cmd_vel
-(geometry_msgs/Twist). Services ~/enable and ~/stop (std_srvs/Trigger); diagnostics at
-1 Hz. Parameters: see config/rtmg.yaml (ros2 run hexapod_rtmg rtmg_node --ros-args
---params-file <file>)."""
-
-
-def _descriptor(description: str, type_: int, low: float | None = None,
-                high: float | None = None) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=description, type=type_, read_only=True)
-    if low is not None and high is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-    return desc
+PARAMETERS = ParamTable(
+    node='rtmg_node', package='hexapod_rtmg', executable='rtmg_node',
+    summary='Position-based baseline: publishes RTMG joint references on joint_position_cmd\n'
+            '(sensor_msgs/JointState, 18 joints, position + velocity feed-forward) from\n'
+            'cmd_vel (geometry_msgs/Twist). Services ~/enable and ~/stop (std_srvs/Trigger);\n'
+            'diagnostics on /diagnostics at 1 Hz.',
+    params=(
+        Param('rate_hz', 50.0, 'reference publication rate (Hz)', low=1.0, high=1000.0),
+        Param('cmd_timeout', 0.5, 'cmd_vel older than this (s) is replaced by the zero command',
+              low=0.0, high=60.0),
+        Param('autostart', True, 'start active (true) or in standby until ~/enable (false)'),
+        _gait('gait_period', 'gait cycle period (s)', low=0.0, open_low=True),
+        _gait('duty_factor', 'fraction of the cycle a leg is in stance', low=0.0, high=1.0,
+              open_low=True, open_high=True),
+        _gait('swing_height', 'Bezier control-point height of the swing (m)', low=0.0),
+        _gait('stance_width_offset', 'lateral offset of every foothold away from the body (m)'),
+        _gait('stance_height_offset', 'how much lower the footholds are, i.e. torso raised (m)'),
+        _gait('max_vx', 'forward speed limit, commands are clipped (m/s)', low=0.0,
+              open_low=True),
+        _gait('max_vy', 'lateral speed limit, commands are clipped (m/s)', low=0.0,
+              open_low=True),
+        _gait('max_wz', 'yaw-rate limit, commands are clipped (rad/s)', low=0.0, open_low=True),
+        _gait('standstill_deadband', 'normalised |cmd| below which the swing height ramps to 0',
+              low=0.0),
+    ))
+#: The table's names that are RtmgParams fields.
+_GAIT_PARAMETERS = tuple(n for n in PARAMETERS.names
+                         if n not in ('rate_hz', 'cmd_timeout', 'autostart'))
 
 
 def twist_to_command(msg: Twist) -> np.ndarray:
@@ -88,20 +94,13 @@ class RtmgNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('rtmg_node', **kwargs)
-        dbl, boolean = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL
-        self.declare_parameter('rate_hz', 50.0, _descriptor(
-            'reference publication rate (Hz)', dbl, 1.0, 1000.0))
-        self.declare_parameter('cmd_timeout', 0.5, _descriptor(
-            'cmd_vel older than this (s) is replaced by the zero command', dbl, 0.0, 60.0))
-        self.declare_parameter('autostart', True, _descriptor(
-            'start active (true) or in standby until ~/enable (false)', boolean))
-        for name, description in _GAIT_PARAMETERS.items():
-            self.declare_parameter(name, float(getattr(_DEFAULTS, name)),
-                                   _descriptor(description, dbl))
-        self._rate = self.get_parameter('rate_hz').value
-        self._timeout = self.get_parameter('cmd_timeout').value
-        # RtmgParams validates the gait values and names the bad one.
-        self.params = RtmgParams(**{n: self.get_parameter(n).value for n in _GAIT_PARAMETERS})
+        p = PARAMETERS.declare(self)
+        self._rate = p['rate_hz']
+        self._timeout = p['cmd_timeout']
+        try:  # RtmgParams checks what the table cannot (e.g. the footholds' workspace)
+            self.params = RtmgParams(**{n: p[n] for n in _GAIT_PARAMETERS})
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
         self.rtmg = Rtmg(self.params, num=1)
 
         self._cmd = np.zeros((1, 3))
@@ -110,7 +109,7 @@ class RtmgNode(Node):
         self._zero = np.zeros((1, 3))
         self.rejected = 0
         self.published = 0
-        self.state = STANDBY
+        self.state = SafetyState.STANDBY
         self.reason = 'waiting for ~/enable'
         self._last_tick: Time | None = None
         self._tick_periods: collections.deque[float] = collections.deque(maxlen=200)
@@ -120,7 +119,7 @@ class RtmgNode(Node):
         self._pub = self.create_publisher(
             JointState, 'joint_position_cmd',
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._diagnostics = DiagnosticsPublisher(self)
         self.create_subscription(
             Twist, 'cmd_vel', self._on_cmd_vel,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -128,7 +127,7 @@ class RtmgNode(Node):
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.tick_timer = self.create_timer(1.0 / self._rate, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
-        if self.get_parameter('autostart').value:
+        if p['autostart']:
             self._activate('autostart')
         self.get_logger().info(
             f'RTMG position baseline at {self._rate:g} Hz, gait period '
@@ -163,17 +162,17 @@ class RtmgNode(Node):
     def _activate(self, why: str) -> None:
         self.rtmg.reset()
         self._last_tick = None
-        self.state, self.reason = ACTIVE, why
+        self.state, self.reason = SafetyState.ACTIVE, why
         self.get_logger().info(f'active ({why})')
 
     def _enter_safe(self, why: str) -> None:
-        if self.state != SAFE:
+        if self.state is not SafetyState.SAFE:
             self.get_logger().warning(f'entering safe: {why}; publishing stops')
-        self.state, self.reason = SAFE, why
+        self.state, self.reason = SafetyState.SAFE, why
 
     def _on_enable(self, _request: Trigger.Request, response: Trigger.Response
                    ) -> Trigger.Response:
-        if self.state == ACTIVE:
+        if self.state is SafetyState.ACTIVE:
             response.message = 'already active'
         else:
             previous = self.state
@@ -195,7 +194,7 @@ class RtmgNode(Node):
         if self._last_wall is not None:
             self._tick_periods.append(wall - self._last_wall)
         self._last_wall = wall
-        if self.state != ACTIVE:
+        if self.state is not SafetyState.ACTIVE:
             return
         now = self.get_clock().now()
         nominal = 1.0 / self._rate
@@ -219,57 +218,35 @@ class RtmgNode(Node):
         self._pub.publish(msg)
         self.published += 1
 
-    def diagnostic_status(self) -> DiagnosticStatus:
+    def diagnostic_status(self):
         """The node's DiagnosticStatus: state, command age, rejected count, loop period."""
-        level = {ACTIVE: DiagnosticStatus.OK, STANDBY: DiagnosticStatus.OK,
-                 SAFE: DiagnosticStatus.WARN}[self.state]
+        level = Level.WARN if self.state is SafetyState.SAFE else Level.OK
         age = self.command_age()
         periods = np.array(self._tick_periods) if self._tick_periods else np.zeros(1)
         cmd = self._current_command()[0]
         values = {
-            'state': self.state,
+            'state': self.state.value,
             'reason': self.reason,
-            'command age [s]': 'never' if age is None else f'{age:.3f}',
-            'command stale': str(age is None or age > self._timeout).lower(),
-            'command (vx, vy, wz)': ' '.join(f'{v:.3f}' for v in cmd),
-            'rejected commands': str(self.rejected),
-            'published references': str(self.published),
-            'gait phase': f'{self.rtmg.phase[0]:.3f}',
-            'loop period mean [s]': f'{periods.mean():.4f}',
-            'loop period max [s]': f'{periods.max():.4f}',
+            'command_age_s': 'never' if age is None else f'{age:.3f}',
+            'command_stale': age is None or age > self._timeout,
+            'command_vx_vy_wz': ' '.join(f'{v:.3f}' for v in cmd),
+            'rejected_commands': self.rejected,
+            'published_references': self.published,
+            'gait_phase': f'{self.rtmg.phase[0]:.3f}',
+            'loop_period_mean_s': f'{periods.mean():.4f}',
+            'loop_period_max_s': f'{periods.max():.4f}',
         }
-        return DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: position commander',
-            message=f'{self.state}: {self.reason}', hardware_id='hexapod',
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        return self._diagnostics.status(
+            'position commander', level, f'{self.state.value}: {self.reason}', values,
+            hardware_id(KIND_SOFTWARE, self.get_name()))
 
     def _publish_diagnostics(self) -> None:
-        msg = DiagnosticArray(status=[self.diagnostic_status()])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
+        self._diagnostics.publish([self.diagnostic_status()])
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run hexapod_rtmg rtmg_node [--ros-args ...]``; ``--help`` exits without ROS."""
-    argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog='rtmg_node', description=USAGE,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.parse_args(remove_ros_args(argv)[1:])
-    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
-    node = None
-    status = 0
-    try:
-        node = RtmgNode()
-        spin_until_signal(node, received)
-    except (ValueError, ParameterException) as exc:
-        # A bad configuration: say which value and refuse to start.
-        rclpy.logging.get_logger('rtmg_node').fatal(f'invalid configuration: {exc}')
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(PARAMETERS, RtmgNode, args)
 
 
 if __name__ == '__main__':

@@ -70,8 +70,11 @@ class Harness:
         self.diags: list[DiagnosticStatus] = []
         self.probe.create_subscription(JointState, 'joint_position_cmd', self.refs.append,
                                        RELIABLE)
+        # /diagnostics is shared by every node on the domain: keep this node's statuses
+        prefix = f'{ns.strip("/")}/rtmg_node: '
         self.probe.create_subscription(
-            DiagnosticArray, 'diagnostics', lambda m: self.diags.extend(m.status), 10)
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.diags.extend(s for s in m.status if s.name.startswith(prefix)), 10)
         self.cmd_pub = self.probe.create_publisher(Twist, 'cmd_vel', RELIABLE)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 10)
         self.services = {name: self.probe.create_client(Trigger, f'{ns}/rtmg_node/{name}')
@@ -182,8 +185,8 @@ def test_stale_command_settles_to_the_zero_command_pose(harness):
     np.testing.assert_allclose(last.position, DEFAULT_JOINT_POS, atol=1e-12)
     np.testing.assert_allclose(last.velocity, 0.0, atol=1e-12)
     diag = harness.last_diag()
-    assert diag['command stale'] == 'true'
-    assert float(diag['command age [s]']) > 0.5
+    assert diag['command_stale'] == 'true'
+    assert float(diag['command_age_s']) > 0.5
 
 
 def test_nan_twist_is_rejected_counted_and_the_last_good_command_kept(harness):
@@ -200,7 +203,7 @@ def test_nan_twist_is_rejected_counted_and_the_last_good_command_kept(harness):
     assert np.abs(np.diff(q, axis=0)).max() > 1e-3  # still walking on vx = 0.15
     harness.advance(0.8)  # past a diagnostics period
     diag = harness.last_diag()
-    assert diag['rejected commands'] == '2'
+    assert diag['rejected_commands'] == '2'
     assert harness.node.rejected == 2
     assert diag['state'] == 'active'
 
@@ -238,17 +241,18 @@ def _installed_executable() -> pathlib.Path:
     return prefix / 'lib' / 'hexapod_rtmg' / 'rtmg_node'
 
 
-def test_help_exits_zero_without_starting_ros():
-    with pytest.raises(SystemExit) as exc:
-        rtmg_node.main(['rtmg_node', '--help'])
-    assert exc.value.code == 0
+def test_help_exits_zero_without_starting_ros(capsys):
+    assert rtmg_node.main(['rtmg_node', '--help']) == 0
     assert not rclpy.ok()
+    text = capsys.readouterr().out
+    for name in rtmg_node.PARAMETERS.names:
+        assert f'  {name} (' in text
     exe = _installed_executable()
     if exe.exists():
         done = subprocess.run([sys.executable, str(exe), '--help'], capture_output=True,
                               text=True, timeout=60, env=os.environ.copy())
         assert done.returncode == 0, done.stderr
-        assert 'usage: rtmg_node' in done.stdout
+        assert 'usage: ros2 run hexapod_rtmg rtmg_node' in done.stdout
 
 
 @pytest.mark.parametrize('name, value, match', [
@@ -283,7 +287,7 @@ def test_shipped_config_loads_and_matches_the_declared_defaults():
     try:
         plain = RtmgNode(context=ctx, use_global_arguments=False)
         loaded = RtmgNode(context=ctx, namespace='/somewhere')
-        assert tuple(values) == rtmg_node.NODE_PARAMETERS
+        assert tuple(values) == rtmg_node.PARAMETERS.names
         assert values == {n: plain.get_parameter(n).value for n in values}
         assert {n: loaded.get_parameter(n).value for n in values} == values
         plain.destroy_node()
