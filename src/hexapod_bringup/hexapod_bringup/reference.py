@@ -17,7 +17,7 @@ import numpy as np
 from hexapod_bringup.graph import GraphError, GraphSpec, NodeSpec, node_parameters
 from hexapod_bringup.scenario import (HeadingHold, Recording, Segment, command_at,
                                       profile_duration, yaw_of)
-from hexapod_policy.config import PARAMETER_NAMES, NodeConfig
+from hexapod_policy.config import PARAMETERS, NodeConfig
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.runner import InferenceStatus, PolicyRunner
 from hexapod_sim_bridge.sim_bridge_node import default_params, sim_config
@@ -53,7 +53,7 @@ def run_reference(graph: GraphSpec, profile: Sequence[Segment], *,
     core = SimCore(sim_config(sim_values))
     policy_values = _own(node_parameters(policy_spec, overrides.get(policy_spec.name)))
     cfg = NodeConfig.from_values({k: v for k, v in policy_values.items()
-                                  if k in PARAMETER_NAMES})
+                                  if k in PARAMETERS.names})
     controller = PolicyController(PolicyRunner(cfg.model_path, cfg.contract(),
                                                cfg.inference_threads),
                                   cfg.control_period, cfg.gait_period, cfg.torque_limit,

@@ -24,6 +24,9 @@ import math
 import re
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+#: What a value of each type must be, in words.
+_TYPE_WORDS = {bool: 'true or false', int: 'an integer', float: 'a finite number',
+               str: 'a string'}
 #: Largest integer a ROS integer range can hold.
 _INT_MAX = 2 ** 63 - 1
 
@@ -96,25 +99,28 @@ class Param:
         base = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}[self.element_type]
         return base + '[]' if self.is_list else base
 
+    def _range_text(self) -> str:
+        """The numeric range in words ('' when unbounded)."""
+        if self.low is not None and self.high is not None:
+            left, right = '(' if self.open_low else '[', ')' if self.open_high else ']'
+            return f'in {left}{self.low:g}, {self.high:g}{right}'
+        if self.low is not None:
+            return f'{">" if self.open_low else ">="} {self.low:g}'
+        if self.high is not None:
+            return f'{"<" if self.open_high else "<="} {self.high:g}'
+        return ''
+
     def constraints(self) -> str:
         """Everything that is valid, in words ('' when any value of the type is)."""
         parts = []
-        if self.low is not None and self.high is not None:
-            left, right = '(' if self.open_low else '[', ')' if self.open_high else ']'
-            parts.append(f'in {left}{self.low:g}, {self.high:g}{right}')
-        elif self.low is not None:
-            parts.append(f'{">" if self.open_low else ">="} {self.low:g}')
-        elif self.high is not None:
-            parts.append(f'{"<" if self.open_high else "<="} {self.high:g}')
+        if self._range_text():
+            parts.append(('each ' if self.is_list else '') + self._range_text())
         if self.choices is not None:
             parts.append('one of ' + ', '.join(str(c) for c in self.choices))
         if self.length is not None:
             parts.append(f'{self.length} elements')
         if self.rule:
             parts.append(self.rule)
-        if self.is_list and parts and self.length is None and (self.low is not None
-                                                               or self.high is not None):
-            parts[0] = 'each ' + parts[0]
         return '; '.join(parts)
 
     # --- validation -------------------------------------------------------------------
@@ -131,16 +137,14 @@ class Param:
         else:
             ok = isinstance(value, str)
         if not ok:
-            finite = ' finite' if kind is float else ''
-            raise ParameterError(f'must be a{finite} {self.type_name.rstrip("[]")}, '
-                                 f'got {value!r}')
+            raise ParameterError(f'must be {_TYPE_WORDS[kind]}, got {value!r}')
         if kind in (int, float):
             below = self.low is not None and (value <= self.low if self.open_low
                                               else value < self.low)
             above = self.high is not None and (value >= self.high if self.open_high
                                                else value > self.high)
             if below or above:
-                raise ParameterError(f'must be {self.constraints()}, got {value!r}')
+                raise ParameterError(f'must be {self._range_text()}, got {value!r}')
         if self.choices is not None and value not in self.choices:
             raise ParameterError(f'must be one of {list(self.choices)}, got {value!r}')
         return value
@@ -158,7 +162,12 @@ class Param:
                 if self.length is not None and len(value) != self.length:
                     raise ParameterError(f'must have {self.length} elements, '
                                          f'got {len(value)}: {list(value)!r}')
-                converted: Any = [self._scalar(v) for v in value]
+                converted: Any = []
+                for k, element in enumerate(value):
+                    try:
+                        converted.append(self._scalar(element))
+                    except ParameterError as exc:
+                        raise ParameterError(f'[{k}] {exc}') from None
             else:
                 converted = self._scalar(value)
             if self.check is not None:

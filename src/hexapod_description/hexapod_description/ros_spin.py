@@ -111,7 +111,8 @@ class StartupError(Exception):
 
 
 def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = None,
-             start: Callable[[Any], None] | None = None) -> int:
+             start: Callable[[Any], None] | None = None,
+             refuse: tuple[type[Exception], ...] = ()) -> int:
     """The ``main()`` of every node: ``--help``, init, build, spin, teardown, exit status.
 
     Args:
@@ -121,6 +122,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
             it is a refusal (logged FATAL, :data:`EXIT_REFUSED`).
         args: a full argv (program name first), default ``sys.argv``.
         start: called with the node before spinning (e.g. lifecycle autostart).
+        refuse: further exception types that are a refusal to start (a bad model file).
     """
     import rclpy
     from rclpy.utilities import remove_ros_args
@@ -150,7 +152,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
         if start is not None:
             start(node)
         spin_until_signal(node, received)
-    except (ParameterError, StartupError) as exc:
+    except (ParameterError, StartupError, *refuse) as exc:
         logger.fatal(f'refusing to start: {exc}')
         status = EXIT_REFUSED
     except Exception:  # logged with its traceback, then a clear exit status

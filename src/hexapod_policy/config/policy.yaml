@@ -21,5 +21,5 @@
     safe_damping_time: 1.0      # s of damping in safe, then torque off
     loop_trigger: timer         # timer | joint_states
     diagnostics_period: 1.0     # s
-    hardware_diagnostic_prefixes: [driver_node, imu_node]
+    hardware_kinds: [dynamixel, ebimu]
     inference_threads: 1

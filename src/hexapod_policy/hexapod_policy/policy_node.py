@@ -22,30 +22,28 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
-import rclpy
-import rclpy.exceptions
-import rclpy.logging
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from hexapod_description.constants import (JOINT_INDEX, JOINT_NAMES, NUM_JOINTS,
                                            SERVO_NO_LOAD_SPEED)
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
-from hexapod_policy.config import PARAMETERS, ConfigError, NodeConfig, usage
+from hexapod_description.diagnostics import (DIAGNOSTICS_TOPIC, KIND_SOFTWARE,
+                                             DiagnosticsPublisher, Level, hardware_id,
+                                             hardware_kind, status_namespace)
+from hexapod_description.ros_spin import run_node
+from hexapod_description.safety import SafetyState
+from hexapod_policy.config import PARAMETERS, NodeConfig
 from hexapod_policy.contract import (KEY_COMMAND_LIMIT, KEY_SERVO_MODEL, ContractError,
                                      TrainedFor)
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.observation import quat_to_projected_gravity
 from hexapod_policy.runner import InferenceStatus, ModelError, PolicyRunner
-from hexapod_policy.supervisor import (
-    Input, Output, State, Supervisor, Transition)
+from hexapod_policy.supervisor import Input, Output, Supervisor, Transition
 from hexapod_policy.trigger import StepTrigger
 
 #: A quaternion whose norm is further than this from 1 is rejected as corrupt.
@@ -97,20 +95,8 @@ class PolicyNode(Node):
             raise
 
     # --- set-up ----------------------------------------------------------------------
-    def _declare_parameters(self) -> NodeConfig:
-        values = {}
-        for spec in PARAMETERS:
-            descriptor = ParameterDescriptor(description=spec.description, read_only=True)
-            try:
-                value = self.declare_parameter(spec.name, spec.default, descriptor).value
-            except (rclpy.exceptions.InvalidParameterTypeException,
-                    rclpy.exceptions.InvalidParameterValueException) as exc:
-                raise ConfigError(f'parameter {spec.name}: {exc}') from exc
-            values[spec.name] = list(value) if isinstance(value, array.array) else value
-        return NodeConfig.from_values(values)
-
     def _setup(self) -> None:
-        self.config = cfg = self._declare_parameters()
+        self.config = cfg = NodeConfig.from_values(PARAMETERS.declare(self))
         self.runner = PolicyRunner(cfg.model_path, cfg.contract(), cfg.inference_threads)
         now = self._now_s()
         self.supervisor = Supervisor(cfg.supervisor(), now)
@@ -161,7 +147,8 @@ class PolicyNode(Node):
         self._effort_pub = self.create_publisher(
             JointState, 'joint_effort_cmd',
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._diagnostics = DiagnosticsPublisher(self)
+        self._namespace = self.get_namespace().strip('/')
         # imu/data before joint_states: the executor serves ready subscriptions in creation
         # order, and the bridge publishes imu/data just before the joint_states that
         # triggers a step, so after a stall of this process the step sees the IMU sample
@@ -171,7 +158,7 @@ class PolicyNode(Node):
                                  qos_profile_sensor_data)
         self.create_subscription(Twist, 'cmd_vel', self._on_cmd_vel,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, 10)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
         self.create_service(Trigger, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.create_timer(cfg.control_period, self._on_timer)
@@ -279,10 +266,17 @@ class PolicyNode(Node):
         self.supervisor.note_input(Input.CMD_VEL, self._now_s())
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        own = self.get_name()
+        """A hardware ERROR of this robot sends the policy to safe.
+
+        What a status is comes from its hardware_id kind (``dynamixel:...``,
+        ``ebimu:...``), so a renamed driver still trips the policy; the namespace in
+        its name keeps another robot on the same domain out.
+        """
+        kinds = self.config.hardware_kinds
         for status in msg.status:
-            if (status.level == DiagnosticStatus.ERROR and not status.name.startswith(own)
-                    and status.name.startswith(self.config.hardware_diagnostic_prefixes)):
+            if (Level.of(status.level) is Level.ERROR
+                    and hardware_kind(status.hardware_id) in kinds
+                    and status_namespace(status.name) == self._namespace):
                 self._transitioned(self.supervisor.hardware_error(
                     self._now_s(), f'{status.name}: {status.message}'))
 
@@ -317,7 +311,7 @@ class PolicyNode(Node):
         if transition is None:
             return
         text = f'{transition.source.value} -> {transition.target.value}: {transition.reason}'
-        if transition.target is State.SAFE:
+        if transition.target is SafetyState.SAFE:
             self.get_logger().warning(text)
         else:
             self.get_logger().info(text)
@@ -368,7 +362,7 @@ class PolicyNode(Node):
         tau = None
         if self.supervisor.output(now) is Output.POLICY:
             tau = self._policy_torque(now)
-        if self.supervisor.state is not State.ACTIVE:
+        if self.supervisor.state is not SafetyState.ACTIVE:
             self.controller.restart()
         if tau is None:
             if self.supervisor.output(now) is Output.DAMPING:
@@ -378,7 +372,7 @@ class PolicyNode(Node):
                 tau = self._damping
         # Standby commands nothing (the driver or sim keeps its own no-command behaviour);
         # from the first active step on, every step publishes, zeros once torque is off.
-        publish = self._published or self.supervisor.state is not State.STANDBY
+        publish = self._published or self.supervisor.state is not SafetyState.STANDBY
         if publish:
             self._publish_effort(tau)
         self.controller.sent(tau)
@@ -417,17 +411,14 @@ class PolicyNode(Node):
         """Publish the status now (on the 1 Hz timer and at every transition)."""
         now = self._now_s()
         sup = self.supervisor
-        status = DiagnosticStatus()
-        status.name = f'{self.get_name()}: policy'
-        status.hardware_id = 'hexapod'
-        status.level = DiagnosticStatus.WARN if sup.state is State.SAFE else DiagnosticStatus.OK
-        status.message = f'{sup.state.value}: {sup.reason}'
+        level = Level.WARN if sup.state is SafetyState.SAFE else Level.OK
+        message = f'{sup.state.value}: {sup.reason}'
         stale_stamps = self._trigger.stale_stamps
-        if stale_stamps > self._stale_stamps_reported and sup.state is not State.SAFE:
-            status.level = DiagnosticStatus.WARN
-            status.message += (f'; {stale_stamps - self._stale_stamps_reported} joint_states '
-                               f'with a zero or repeated stamp: stepping on the watchdog '
-                               f'timer, not on the samples')
+        if stale_stamps > self._stale_stamps_reported and sup.state is not SafetyState.SAFE:
+            level = Level.WARN
+            message += (f'; {stale_stamps - self._stale_stamps_reported} joint_states '
+                        f'with a zero or repeated stamp: stepping on the watchdog '
+                        f'timer, not on the samples')
         self._stale_stamps_reported = stale_stamps
         figures = {
             'state': sup.state.value,
@@ -441,23 +432,21 @@ class PolicyNode(Node):
             'inference_max_s': f'{self._inference_window.peak:.6f}',
             'input_latency_mean_s': f'{self._latency_window.mean():.6f}',
             'input_latency_max_s': f'{self._latency_window.peak:.6f}',
-            'missed_deadlines': str(self.missed_deadlines),
-            'joint_states_stale_stamps': str(stale_stamps),
-            'steps': str(self.steps),
-            'cmd_vel_fresh': str(sup.command_fresh(now)).lower(),
+            'missed_deadlines': self.missed_deadlines,
+            'joint_states_stale_stamps': stale_stamps,
+            'steps': self.steps,
+            'cmd_vel_fresh': sup.command_fresh(now),
             'command_limit': ' '.join(f'{v:.3f}' for v in self._cmd_limit),
             'limits_from': self._trained_for_source,
             'last_rejection': self.last_rejection,
             'model': self.runner.source,
         }
         for name in Input:
-            figures[f'age_{name.value}_s'] = f'{sup.input_age(name, now):.4f}'
-            figures[f'rejected_{name.value}'] = str(self.rejected[name])
-        status.values = [KeyValue(key=k, value=v) for k, v in figures.items()]
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [status]
-        self._diag_pub.publish(msg)
+            key = name.value.replace('/', '_')  # imu/data -> imu_data
+            figures[f'age_{key}_s'] = f'{sup.input_age(name, now):.4f}'
+            figures[f'rejected_{key}'] = self.rejected[name]
+        self._diagnostics.publish([self._diagnostics.status(
+            'policy', level, message, figures, hardware_id(KIND_SOFTWARE, self.get_name()))])
 
     def destroy_node(self) -> None:
         """Release the motors with one zero-torque command (if ever commanded), tear down."""
@@ -472,26 +461,13 @@ class PolicyNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``ros2 run hexapod_policy policy_node``; returns the exit code."""
-    argv = list(sys.argv[1:] if args is None else args)
-    if {'-h', '--help'} & set(remove_ros_args(['policy_node', *argv])[1:]):
-        print(usage())
-        return 0
-    # rclpy's own handlers shut the context down before ``finally`` runs, which would
-    # make the parting zero-torque command impossible: stop on a flag instead.
-    received = init_without_signal_handlers(args)
-    try:
-        node = PolicyNode()
-    except (ConfigError, ModelError, ContractError) as exc:
-        rclpy.logging.get_logger('policy_node').fatal(f'refusing to start: {exc}')
-        rclpy.try_shutdown()
-        return 1
-    try:
-        spin_until_signal(node, received)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point of ``ros2 run hexapod_policy policy_node``; returns the exit code.
+
+    A model that violates the contract or cannot be loaded is a refusal (exit 2), like a
+    bad parameter. The node's own signal handling (run_node) keeps the context valid
+    for the parting zero-torque command.
+    """
+    return run_node(PARAMETERS, PolicyNode, args, refuse=(ModelError, ContractError))
 
 
 if __name__ == '__main__':

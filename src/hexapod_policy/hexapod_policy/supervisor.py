@@ -24,13 +24,7 @@ import dataclasses
 import enum
 import math
 
-
-class State(str, enum.Enum):
-    """Supervisor state; the value is what diagnostics show."""
-
-    STANDBY = 'standby'
-    ACTIVE = 'active'
-    SAFE = 'safe'
+from hexapod_description.safety import SafetyState
 
 
 class Output(str, enum.Enum):
@@ -106,8 +100,8 @@ class Transition:
     """One state change, kept for diagnostics and tests."""
 
     time: float
-    source: State
-    target: State
+    source: SafetyState
+    target: SafetyState
     reason: str
 
 
@@ -116,7 +110,7 @@ class Supervisor:
 
     def __init__(self, config: SupervisorConfig, now: float = 0.0) -> None:
         self.config = config
-        self.state = State.STANDBY
+        self.state = SafetyState.STANDBY
         self.reason = 'start-up'
         self.since = now
         #: Recent transitions, oldest first.
@@ -173,7 +167,7 @@ class Supervisor:
         return self.stop(now, 'clock jumped back')
 
     # --- transitions -------------------------------------------------------------------
-    def _enter(self, target: State, now: float, reason: str) -> Transition:
+    def _enter(self, target: SafetyState, now: float, reason: str) -> Transition:
         transition = Transition(now, self.state, target, reason)
         self.history.append(transition)
         self.state, self.reason, self.since = target, reason, now
@@ -181,11 +175,11 @@ class Supervisor:
 
     def update(self, now: float, gravity_z: float | None) -> Transition | None:
         """Per-step check: ``active`` -> ``safe`` on a problem; autostart from ``standby``."""
-        if self.state is State.ACTIVE:
+        if self.state is SafetyState.ACTIVE:
             problem = self.problem(now, gravity_z)
             if problem is not None:
-                return self._enter(State.SAFE, now, problem)
-        elif self.state is State.STANDBY and self.config.autostart:
+                return self._enter(SafetyState.SAFE, now, problem)
+        elif self.state is SafetyState.STANDBY and self.config.autostart:
             if self.problem(now, gravity_z) is not None:
                 self._ready_since = None
                 return None
@@ -193,31 +187,31 @@ class Supervisor:
                 self._ready_since = now
             if now - self._ready_since >= self.config.autostart_steady_s - AGE_TOLERANCE:
                 steady = self.config.autostart_steady_s
-                return self._enter(State.ACTIVE, now, 'autostart: inputs fresh' + (
+                return self._enter(SafetyState.ACTIVE, now, 'autostart: inputs fresh' + (
                     f' for {steady:.2f} s' if steady > 0.0 else ''))
         return None
 
     def enable(self, now: float, gravity_z: float | None) -> tuple[bool, str]:
         """Explicit request to go ``active``; returns (accepted, why)."""
-        if self.state is State.ACTIVE:
+        if self.state is SafetyState.ACTIVE:
             return True, 'already active'
         problem = self.problem(now, gravity_z)
         if problem is not None:
             return False, f'enable refused in {self.state.value}: {problem}'
-        self._enter(State.ACTIVE, now, f'enable requested (from {self.state.value})')
+        self._enter(SafetyState.ACTIVE, now, f'enable requested (from {self.state.value})')
         return True, self.reason
 
     def stop(self, now: float, reason: str = 'stop requested') -> Transition | None:
         """Explicit stop: ``safe`` from any state (no-op when already safe)."""
-        if self.state is State.SAFE:
+        if self.state is SafetyState.SAFE:
             return None
-        return self._enter(State.SAFE, now, reason)
+        return self._enter(SafetyState.SAFE, now, reason)
 
     def policy_fault(self, now: float, reason: str) -> Transition | None:
         """The policy produced unusable output: ``active`` -> ``safe``."""
-        if self.state is not State.ACTIVE:
+        if self.state is not SafetyState.ACTIVE:
             return None
-        return self._enter(State.SAFE, now, reason)
+        return self._enter(SafetyState.SAFE, now, reason)
 
     def hardware_error(self, now: float, detail: str) -> Transition | None:
         """A hardware node reported an error: ``safe`` from any state."""
@@ -225,8 +219,8 @@ class Supervisor:
 
     def output(self, now: float) -> Output:
         """The torque mode for this step."""
-        if self.state is State.ACTIVE:
+        if self.state is SafetyState.ACTIVE:
             return Output.POLICY
-        if self.state is State.SAFE and now - self.since < self.config.safe_damping_time:
+        if self.state is SafetyState.SAFE and now - self.since < self.config.safe_damping_time:
             return Output.DAMPING
         return Output.OFF

@@ -68,11 +68,11 @@ class FakeRobot(Node):
         self.imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
         self.cmd_pub = self.create_publisher(
             Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(
             JointState, 'joint_effort_cmd', self._on_command,
             QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(DiagnosticArray, 'diagnostics', self.diagnostics.append, 10)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
 
     # --- what the test sees ----------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:

@@ -22,7 +22,8 @@ from hexapod_policy.observation import (
     OBS_DIM, SLICE_ANG_VEL, SLICE_CLOCK, SLICE_COMMAND, SLICE_GRAVITY,
     SLICE_JOINT_POS, SLICE_JOINT_VEL, SLICE_PREV_TORQUE)
 from hexapod_policy.policy_node import PolicyNode
-from hexapod_policy.supervisor import Input, State
+from hexapod_description.safety import SafetyState
+from hexapod_policy.supervisor import Input
 
 PERIOD = CONTROL_NS * 1e-9
 GYRO = np.array([0.4, -0.8, 1.2])
@@ -52,10 +53,10 @@ def set_known_inputs(robot) -> None:
 
 
 def activation_time(node) -> float:
-    return [t.time for t in node.supervisor.history if t.target is State.ACTIVE][-1]
+    return [t.time for t in node.supervisor.history if t.target is SafetyState.ACTIVE][-1]
 
 
-def wait_state(node, state: State) -> None:
+def wait_state(node, state: SafetyState) -> None:
     wait_for(lambda: node.supervisor.state is state, f'state {state.value}')
 
 
@@ -68,7 +69,7 @@ def test_observation_slices_land_where_the_contract_says(harness, indices):
     """Read the observation back through a slice-copy policy and the torque topic."""
     set_known_inputs(harness.robot)
     node = harness.start_policy(testing.slice_copy_model(indices), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     t_active = activation_time(node)
     harness.robot.advance(0.2)
     (stamp_prev, tau_prev), (stamp, tau) = harness.robot.efforts_after(int(t_active * 1e9))[-2:]
@@ -92,7 +93,7 @@ def test_torques_every_control_period_and_clipped(harness):
     harness.robot.q = DEFAULT_JOINT_POS + Q_OFFSET
     node = harness.start_policy(testing.slice_copy_model(range(9, 27), gain=100.0),
                                 autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     harness.robot.advance(0.5)
     commands = harness.robot.efforts_after(int(activation_time(node) * 1e9))
     stamps = np.array([c[0] for c in commands])
@@ -110,9 +111,9 @@ def test_stale_imu_goes_safe_within_three_periods_then_damps_then_off(harness):
     robot.qd = np.linspace(-10.0, 10.0, NUM_JOINTS)  # the ends need clipping at Kd 0.5
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True,
                                 safe_damping_time=0.2)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.imu_on = False
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     transition = node.supervisor.history[-1]
     assert transition.reason.startswith('imu/data stale')
     stale_after = node.supervisor.config.stale_after
@@ -138,9 +139,9 @@ def test_stale_joint_states_go_safe_with_zero_torque(harness):
     robot = harness.robot
     robot.qd = np.full(NUM_JOINTS, 1.0)
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.joint_states_on = False
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     transition = node.supervisor.history[-1]
     assert transition.reason.startswith('joint_states stale')
     age = transition.time - node.supervisor.last_arrival(Input.JOINT_STATES)
@@ -156,9 +157,9 @@ def test_stale_joint_states_go_safe_with_zero_torque(harness):
 def test_nan_policy_goes_safe_and_never_publishes_nan(harness):
     harness.robot.qd = np.full(NUM_JOINTS, 2.0)
     node = harness.start_policy(testing.nan_model(), autostart=True)
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     transition = node.supervisor.history[-1]
-    assert transition.source is State.ACTIVE
+    assert transition.source is SafetyState.ACTIVE
     assert transition.reason.startswith('non-finite policy output')
     harness.robot.advance(0.1)
     efforts = np.array([tau for _, tau in harness.robot.commands])
@@ -170,7 +171,7 @@ def test_stale_cmd_vel_means_zero_command_not_safe(harness):
     robot = harness.robot
     robot.cmd = (0.1, -0.05, 0.2)
     node = harness.start_policy(testing.slice_copy_model(range(6, 9)), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(0.1)
     assert np.allclose(robot.latest()[1][:3], (0.2, -0.1, 0.05), rtol=1e-5)
     robot.cmd = (5.0, -5.0, 5.0)  # clamped to max_cmd_vel
@@ -182,7 +183,7 @@ def test_stale_cmd_vel_means_zero_command_not_safe(harness):
     assert not np.allclose(robot.latest()[1][:3], 0.0)  # 0.3 s < cmd_timeout
     robot.advance(0.4)
     assert np.all(robot.latest()[1][:3] == 0.0)
-    assert node.supervisor.state is State.ACTIVE
+    assert node.supervisor.state is SafetyState.ACTIVE
 
 
 def test_the_command_clamp_and_envelope_come_from_the_models_metadata(harness):
@@ -195,7 +196,7 @@ def test_the_command_clamp_and_envelope_come_from_the_models_metadata(harness):
     assert node.controller.no_load_speed == 3.5
     assert np.allclose(node.controller.stall_torque, 3.0)
     robot.cmd = (5.0, -5.0, 5.0)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(0.1)
     assert np.allclose(robot.latest()[1][:3], np.array([0.15, -0.04, 0.3]) * (2.0, 2.0, 0.25),
                        rtol=1e-5)
@@ -220,7 +221,7 @@ def test_malformed_inputs_are_rejected_counted_and_lose_nothing(harness):
     robot = harness.robot
     robot.q = DEFAULT_JOINT_POS + Q_OFFSET
     node = harness.start_policy(testing.slice_copy_model(range(9, 27)), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.joint_states_on = False
 
     def joint_states(**change) -> JointState:
@@ -240,7 +241,7 @@ def test_malformed_inputs_are_rejected_counted_and_lose_nothing(harness):
     publish_each(node, Input.JOINT_STATES, robot.js_pub, bad)
     robot.advance(0.1)
     # Nothing was applied: the joint-position readback is still the last valid message.
-    assert node.supervisor.state is State.SAFE  # only bad messages -> stale -> safe
+    assert node.supervisor.state is SafetyState.SAFE  # only bad messages -> stale -> safe
     assert 'joint_states stale' in node.supervisor.reason
     assert np.allclose(node._q[0], robot.q)
 
@@ -261,14 +262,14 @@ def test_enable_and_stop_services(harness):
     robot.q = DEFAULT_JOINT_POS + Q_OFFSET
     node = harness.start_policy(testing.slice_copy_model(range(9, 27)))
     robot.advance(0.2)
-    assert node.supervisor.state is State.STANDBY  # no autostart
+    assert node.supervisor.state is SafetyState.STANDBY  # no autostart
     assert node.steps >= 10 and robot.commands == []  # standby commands nothing
     response = harness.call('enable')
-    assert response.success and node.supervisor.state is State.ACTIVE
+    assert response.success and node.supervisor.state is SafetyState.ACTIVE
     robot.advance(0.1)
     assert np.allclose(robot.latest()[1], Q_OFFSET, rtol=1e-5)
     response = harness.call('stop')
-    assert response.success and node.supervisor.state is State.SAFE
+    assert response.success and node.supervisor.state is SafetyState.SAFE
     assert node.supervisor.reason == 'stop service called'
     robot.advance(1.2)  # past the damping time: torque off
     assert np.all(robot.latest()[1] == 0.0)
@@ -276,46 +277,67 @@ def test_enable_and_stop_services(harness):
     robot.advance(0.1)
     response = harness.call('enable')
     assert not response.success and 'imu/data stale' in response.message
-    assert node.supervisor.state is State.SAFE
+    assert node.supervisor.state is SafetyState.SAFE
     robot.imu_on = True
     robot.advance(0.05)
-    assert harness.call('enable').success and node.supervisor.state is State.ACTIVE
+    assert harness.call('enable').success and node.supervisor.state is SafetyState.ACTIVE
 
 
 def test_fall_goes_safe_and_enable_is_refused_while_down(harness):
     robot = harness.robot
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.quat = quat_from_rpy(1.4, 0.0, 0.0)  # 80 deg roll
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     assert node.supervisor.reason.startswith('fall: projected gravity z')
     response = harness.call('enable')
     assert not response.success and 'fall' in response.message
 
 
+def _status(name: str, level: bytes, hardware_id: str) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.status = [DiagnosticStatus(name=name, level=level, message='overload on id 7',
+                                   hardware_id=hardware_id)]
+    return msg
+
+
 def test_hardware_error_goes_safe(harness):
     robot = harness.robot
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
-    wait_state(node, State.ACTIVE)
-
-    def diag(name: str, level: bytes) -> DiagnosticArray:
-        msg = DiagnosticArray()
-        msg.status = [DiagnosticStatus(name=name, level=level, message='overload on id 7')]
-        return msg
-
-    robot.diag_pub.publish(diag('driver_node: bus', DiagnosticStatus.WARN))
-    robot.diag_pub.publish(diag('rtmg_node: gait', DiagnosticStatus.ERROR))
+    wait_state(node, SafetyState.ACTIVE)
+    bus = 'dynamixel:/dev/ttyUSB0'
+    robot.diag_pub.publish(_status('driver_node: bus', DiagnosticStatus.WARN, bus))
+    robot.diag_pub.publish(_status('rtmg_node: gait', DiagnosticStatus.ERROR,
+                                   'hexapod:rtmg_node'))
+    # The same robot's driver in another namespace (a second robot on the domain).
+    robot.diag_pub.publish(_status('other_robot/driver_node: bus', DiagnosticStatus.ERROR,
+                                   bus))
     robot.advance(0.1)
-    assert node.supervisor.state is State.ACTIVE  # a warning, or not hardware
-    robot.diag_pub.publish(diag('driver_node: bus', DiagnosticStatus.ERROR))
-    wait_state(node, State.SAFE)
+    assert node.supervisor.state is SafetyState.ACTIVE  # a warning, software, or not ours
+    robot.diag_pub.publish(_status('driver_node: bus', DiagnosticStatus.ERROR, bus))
+    wait_state(node, SafetyState.SAFE)
     assert node.supervisor.reason == 'hardware error: driver_node: bus: overload on id 7'
+
+
+@pytest.mark.parametrize('name, hardware_id', [
+    ('left_bus: bus', 'dynamixel:/dev/ttyUSB0'),       # bringup renamed the driver
+    ('left_bus: coxa_lf', 'dynamixel:/dev/ttyUSB0#1'),  # one servo's status
+    ('imu_front: EBIMU-9DOFV5', 'ebimu:/dev/ttyUSB1'),  # a renamed IMU
+])
+def test_a_renamed_hardware_node_still_trips_the_policy(harness, name, hardware_id):
+    """What a status is comes from its hardware_id, not from the sender's node name."""
+    robot = harness.robot
+    node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
+    wait_state(node, SafetyState.ACTIVE)
+    robot.diag_pub.publish(_status(name, DiagnosticStatus.ERROR, hardware_id))
+    wait_state(node, SafetyState.SAFE)
+    assert node.supervisor.reason.startswith(f'hardware error: {name}: ')
 
 
 def test_diagnostics_report_loop_inputs_and_state(harness):
     robot = harness.robot
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(1.2)
 
     def ours() -> list[dict[str, str]]:
@@ -331,7 +353,7 @@ def test_diagnostics_report_loop_inputs_and_state(harness):
     assert float(figures['inference_max_s']) > 0.0
     assert figures['age_cmd_vel_s'] == 'inf'  # never sent: zero command
     assert figures['rejected_joint_states'] == '0'
-    for key in ('age_imu/data_s', 'missed_deadlines', 'model', 'input_latency_max_s',
+    for key in ('age_imu_data_s', 'missed_deadlines', 'model', 'input_latency_max_s',
                 'step_time_max_s'):
         assert key in figures
 
@@ -350,7 +372,7 @@ def test_unstamped_joint_states_are_said_on_diagnostics(harness):
     robot.joint_state_msg = unstamped
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True,
                                 loop_trigger='joint_states')
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(1.2)
 
     def warned():
@@ -362,7 +384,7 @@ def test_unstamped_joint_states_are_said_on_diagnostics(harness):
     status, figures = warned()[-1]
     assert status.level == DiagnosticStatus.WARN
     assert int(figures['joint_states_stale_stamps']) > 10
-    assert node.supervisor.state is State.ACTIVE  # still running, on the timer
+    assert node.supervisor.state is SafetyState.ACTIVE  # still running, on the timer
 
 
 def test_joint_states_triggered_loop_steps_once_per_period(harness):
@@ -371,14 +393,14 @@ def test_joint_states_triggered_loop_steps_once_per_period(harness):
     robot.q = DEFAULT_JOINT_POS + Q_OFFSET
     node = harness.start_policy(testing.slice_copy_model(range(9, 27)), autostart=True,
                                 loop_trigger='joint_states')
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(1.0)
     commands = robot.efforts_after(int(activation_time(node) * 1e9))
     assert np.median(np.diff([c[0] for c in commands])) == CONTROL_NS
     assert np.allclose(commands[-1][1], Q_OFFSET, rtol=1e-5)
     robot.joint_states_on = False  # the watchdog timer still steps and goes safe
     stopped_ns = robot.sim_ns
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     assert node.supervisor.reason.startswith('joint_states stale')
     age = node.supervisor.since - node.supervisor.last_arrival(Input.JOINT_STATES)
     assert age <= node.supervisor.config.stale_after + PERIOD + 1e-6
@@ -396,10 +418,10 @@ def test_joint_states_triggered_loop_steps_once_per_period(harness):
 def test_a_clock_jumping_back_goes_safe_and_keeps_running(harness):
     robot = harness.robot
     node = harness.start_policy(testing.slice_copy_model([]), autostart=True)
-    wait_state(node, State.ACTIVE)
+    wait_state(node, SafetyState.ACTIVE)
     robot.advance(0.5)
     robot.jump_to(0)
-    wait_state(node, State.SAFE)
+    wait_state(node, SafetyState.SAFE)
     assert node.supervisor.reason == 'clock jumped back'
     robot.advance(0.2)
     steps = node.steps
@@ -452,13 +474,13 @@ def test_a_stall_of_the_policy_process_is_not_taken_for_stale_sensors(harness):
         for _ in range(25):
             publish_pair((0.0, 0.0, 0.0))
             spin_until_answered()
-        assert node.supervisor.state is State.ACTIVE, node.supervisor.reason
+        assert node.supervisor.state is SafetyState.ACTIVE, node.supervisor.reason
         stale_after = node.supervisor.config.stale_after
         seen = len(gyros)
         publish_pair(GYRO)
         time.sleep(2.5 * stale_after)  # the stall: nothing is spun
         spin_until_answered()
-        assert node.supervisor.state is State.ACTIVE, node.supervisor.reason
+        assert node.supervisor.state is SafetyState.ACTIVE, node.supervisor.reason
         np.testing.assert_allclose(gyros[seen], GYRO)
     finally:
         executor.remove_node(node)

@@ -22,7 +22,7 @@ from sensor_msgs.msg import Imu, JointState
 from policy_test_support import wait_for
 from hexapod_description.constants import DEFAULT_JOINT_POS, JOINT_NAMES, NUM_JOINTS
 from hexapod_policy import testing
-from hexapod_policy.config import PARAMETER_NAMES
+from hexapod_policy.config import PARAMETERS
 from hexapod_policy.contract import KEY_GAIT_PERIOD, KEY_LAYOUT_VERSION, PolicyContract
 
 EXE = os.path.join(get_package_prefix('hexapod_policy'), 'lib', 'hexapod_policy', 'policy_node')
@@ -38,7 +38,7 @@ def test_help_prints_every_parameter_and_exits_zero():
     result = subprocess.run([EXE, '--help'], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
     assert result.stdout.startswith('usage: ros2 run hexapod_policy policy_node')
-    for name in PARAMETER_NAMES:
+    for name in PARAMETERS.names:
         assert name in result.stdout
 
 
@@ -75,7 +75,7 @@ REFUSALS = {
         "control period differs ('hexapod.control_period'): model 0.02 != node 0.01"),
     'bad parameter': (
         testing.slice_copy_model([]), ['-p', 'loop_trigger:=sometimes'],
-        "loop_trigger must be one of ('timer', 'joint_states'), got 'sometimes'"),
+        "loop_trigger must be one of ['timer', 'joint_states'], got 'sometimes'"),
 }
 
 
@@ -84,14 +84,14 @@ def test_refuses_to_start_naming_the_mismatch(tmp_path, case):
     model, args, message = REFUSALS[case]
     path = testing.save_model(model, tmp_path / 'policy.onnx')
     result = run_node('-p', f'model_path:={path}', *args)
-    assert result.returncode == 1
+    assert result.returncode == 2  # ros_spin.EXIT_REFUSED
     assert 'refusing to start' in result.stderr
     assert message in result.stderr, result.stderr
 
 
 def test_refuses_a_missing_model_file(tmp_path):
     result = run_node('-p', f'model_path:={tmp_path / "absent.onnx"}')
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert 'policy model not found' in result.stderr and 'absent.onnx' in result.stderr
 
 
@@ -108,7 +108,7 @@ class SensorPublisher(Node):
         self.create_subscription(JointState, 'joint_effort_cmd',
                                  lambda m: self.commands.append(np.array(m.effort)),
                                  QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.create_timer(0.01, self._publish)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:

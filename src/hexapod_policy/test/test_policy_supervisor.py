@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from hexapod_policy.supervisor import (
-    Input, Output, State, Supervisor, SupervisorConfig, Transition)
+from hexapod_description.safety import SafetyState
+from hexapod_policy.supervisor import Input, Output, Supervisor, SupervisorConfig, Transition
 
 UPRIGHT = -1.0
 DT = 0.02
@@ -21,18 +21,18 @@ def fresh(sup: Supervisor, now: float) -> None:
 def active(autostart: bool = True, **config) -> Supervisor:
     sup = Supervisor(SupervisorConfig(autostart=autostart, **config), now=0.0)
     fresh(sup, 0.0)
-    assert sup.update(0.0, UPRIGHT) == Transition(0.0, State.STANDBY, State.ACTIVE,
+    assert sup.update(0.0, UPRIGHT) == Transition(0.0, SafetyState.STANDBY, SafetyState.ACTIVE,
                                                   'autostart: inputs fresh')
     return sup
 
 
 def test_starts_in_standby_with_no_torque():
     sup = Supervisor(SupervisorConfig(), now=5.0)
-    assert sup.state is State.STANDBY and sup.reason == 'start-up'
+    assert sup.state is SafetyState.STANDBY and sup.reason == 'start-up'
     assert sup.output(5.0) is Output.OFF
     fresh(sup, 5.0)
     assert sup.update(5.0, UPRIGHT) is None  # no autostart
-    assert sup.state is State.STANDBY
+    assert sup.state is SafetyState.STANDBY
 
 
 def test_autostart_waits_for_both_sensors_and_an_upright_robot():
@@ -42,7 +42,7 @@ def test_autostart_waits_for_both_sensors_and_an_upright_robot():
         'imu/data never received')
     sup.note_input(Input.IMU, 0.01)
     assert sup.update(0.01, 0.0) is None  # lying on its side
-    assert sup.update(0.02, UPRIGHT).target is State.ACTIVE
+    assert sup.update(0.02, UPRIGHT).target is SafetyState.ACTIVE
     assert sup.output(0.02) is Output.POLICY
 
 
@@ -55,14 +55,14 @@ def test_autostart_waits_until_the_inputs_have_been_steady():
         fresh(sup, t)
         assert sup.update(t, UPRIGHT) is None
     t += 0.3
-    assert sup.update(t, UPRIGHT) is None and sup.state is State.STANDBY
+    assert sup.update(t, UPRIGHT) is None and sup.state is SafetyState.STANDBY
     resumed = t + DT
-    while sup.state is State.STANDBY:
+    while sup.state is SafetyState.STANDBY:
         t += DT
         fresh(sup, t)
         transition = sup.update(t, UPRIGHT)
         assert t <= resumed + 1.0 + 1e-9
-    assert transition.target is State.ACTIVE and t == pytest.approx(resumed + 1.0)
+    assert transition.target is SafetyState.ACTIVE and t == pytest.approx(resumed + 1.0)
     assert transition.reason == 'autostart: inputs fresh for 1.00 s'
 
 
@@ -75,7 +75,7 @@ def test_a_sensor_older_than_three_periods_is_stale(stale):
         assert sup.update(k * DT, UPRIGHT) is None  # exactly 3 periods old: still fresh
     sup.note_input(other, 3 * DT + 0.001)
     transition = sup.update(3 * DT + 0.001, UPRIGHT)
-    assert transition.target is State.SAFE and transition.source is State.ACTIVE
+    assert transition.target is SafetyState.SAFE and transition.source is SafetyState.ACTIVE
     assert transition.reason == f'{stale.value} stale: age 0.0610 s > 0.0600 s'
     assert sup.output(3 * DT + 0.001) is Output.DAMPING
 
@@ -83,7 +83,7 @@ def test_a_sensor_older_than_three_periods_is_stale(stale):
 def test_stale_periods_is_configurable():
     sup = active(stale_periods=5.0)
     assert sup.update(5 * DT, UPRIGHT) is None
-    assert sup.update(5 * DT + 0.001, UPRIGHT).target is State.SAFE
+    assert sup.update(5 * DT + 0.001, UPRIGHT).target is SafetyState.SAFE
 
 
 def test_a_fall_goes_safe():
@@ -100,22 +100,22 @@ def test_a_stale_command_is_zero_not_safe():
     sup.note_input(Input.CMD_VEL, 1.0)
     assert sup.command_fresh(1.5) and not sup.command_fresh(1.501)
     fresh(sup, 1.501)
-    assert sup.update(1.501, UPRIGHT) is None and sup.state is State.ACTIVE
+    assert sup.update(1.501, UPRIGHT) is None and sup.state is SafetyState.ACTIVE
 
 
 def test_damping_lasts_the_configured_time_then_torque_off():
     sup = active(safe_damping_time=0.5)
     sup.stop(1.0)
     assert sup.output(1.0) is Output.DAMPING and sup.output(1.499) is Output.DAMPING
-    assert sup.output(1.5) is Output.OFF and sup.state is State.SAFE
+    assert sup.output(1.5) is Output.OFF and sup.state is SafetyState.SAFE
 
 
 def test_policy_fault_only_from_active():
     sup = Supervisor(SupervisorConfig())
     assert sup.policy_fault(0.0, 'non-finite policy output') is None
-    assert sup.state is State.STANDBY
+    assert sup.state is SafetyState.STANDBY
     sup = active()
-    assert sup.policy_fault(0.1, 'non-finite policy output').target is State.SAFE
+    assert sup.policy_fault(0.1, 'non-finite policy output').target is SafetyState.SAFE
     assert sup.reason == 'non-finite policy output'
 
 
@@ -128,7 +128,7 @@ def test_hardware_error_and_stop_from_any_state():
     assert sup.stop(0.2) is None  # already safe: reason kept
     assert sup.reason == 'hardware error: driver_node: overload'
     sup = active()
-    assert sup.stop(0.1, 'stop service called').source is State.ACTIVE
+    assert sup.stop(0.1, 'stop service called').source is SafetyState.ACTIVE
 
 
 def test_leaving_safe_takes_an_enable_that_checks_the_inputs():
@@ -140,7 +140,7 @@ def test_leaving_safe_takes_an_enable_that_checks_the_inputs():
     ok, why = sup.enable(0.2, 0.5)
     assert not ok and why.startswith('enable refused in safe: fall')
     ok, why = sup.enable(0.2, UPRIGHT)
-    assert ok and why == 'enable requested (from safe)' and sup.state is State.ACTIVE
+    assert ok and why == 'enable requested (from safe)' and sup.state is SafetyState.ACTIVE
     assert sup.enable(0.21, UPRIGHT) == (True, 'already active')
 
 
@@ -158,7 +158,8 @@ def test_every_transition_is_recorded_with_a_reason():
     fresh(sup, 0.6)
     sup.enable(0.6, UPRIGHT)
     assert [(t.source, t.target) for t in sup.history] == [
-        (State.STANDBY, State.ACTIVE), (State.ACTIVE, State.SAFE), (State.SAFE, State.ACTIVE)]
+        (SafetyState.STANDBY, SafetyState.ACTIVE), (SafetyState.ACTIVE, SafetyState.SAFE),
+        (SafetyState.SAFE, SafetyState.ACTIVE)]
     assert all(t.reason for t in sup.history)
     assert sup.since == 0.6 and sup.input_age(Input.IMU, 1.0) == pytest.approx(0.4)
     assert sup.input_age(Input.CMD_VEL, 1.0) == math.inf
@@ -168,7 +169,7 @@ def test_a_clock_jumping_back_forgets_inputs_and_goes_safe():
     sup = active()
     fresh(sup, 10.0)
     transition = sup.clock_jumped_back(0.5)
-    assert transition.target is State.SAFE and transition.reason == 'clock jumped back'
+    assert transition.target is SafetyState.SAFE and transition.reason == 'clock jumped back'
     assert sup.input_age(Input.JOINT_STATES, 0.5) == math.inf
     assert sup.output(0.5) is Output.DAMPING
     assert not sup.enable(0.5, UPRIGHT)[0]
