@@ -145,7 +145,7 @@ def run_condition(seconds: float, realtime: str, load: bool) -> dict:
             if status.name.startswith('policy_node'):
                 policy_figures.update({kv.key: kv.value for kv in status.values})
 
-    probe.create_subscription(DiagnosticArray, 'diagnostics', on_diagnostics, 10)
+    probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
     probe.create_subscription(JointState, 'joint_effort_cmd',
                               lambda _m: arrivals['joint_effort_cmd'].append(time.monotonic()),
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))

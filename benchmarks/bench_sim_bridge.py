@@ -97,7 +97,7 @@ def _bench_lockstep() -> dict:
 
     node.create_subscription(JointState, 'joint_states', on_joint_states,
                              qos_profile_sensor_data)
-    node.create_subscription(DiagnosticArray, 'diagnostics', on_diagnostics, 10)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
     try:
         deadline = time.perf_counter() + 60.0  # start-up and discovery
         while ((len(state['stamps']) < 50 or state['diag'] is None)

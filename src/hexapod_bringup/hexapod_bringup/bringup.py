@@ -3,6 +3,11 @@
 Graphs are ``config/<graph>.yaml`` of this package (``sim_policy``, ``sim_baseline``,
 ``robot``, ``robot_baseline``) or a path. Ctrl-C stops every node cleanly (SIGINT, then
 SIGTERM, then SIGKILL); a required node that dies stops the graph with exit code 1.
+
+Discovery stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless it
+is opened on purpose: ``--discovery subnet`` or ``HEXAPOD_DISCOVERY=subnet`` (the
+systemd unit's variable) lets a teleop or a viewer on the robot's subnet join the graph.
+An inherited ``ROS_AUTOMATIC_DISCOVERY_RANGE`` alone does not open it.
 """
 
 from __future__ import annotations
@@ -19,6 +24,29 @@ import yaml
 from hexapod_bringup.graph import GraphError, load_graph, run_graph
 
 LOG = logging.getLogger('hexapod_bringup')
+#: ``--discovery`` choices -> ROS_AUTOMATIC_DISCOVERY_RANGE.
+DISCOVERY = {'localhost': 'LOCALHOST', 'subnet': 'SUBNET'}
+#: The unit-file variable that picks the discovery range when no argument does.
+DISCOVERY_ENV = 'HEXAPOD_DISCOVERY'
+
+
+def discovery_range(choice: str | None, env: dict[str, str]) -> tuple[str, str]:
+    """The ROS_AUTOMATIC_DISCOVERY_RANGE the graph gets, and a note to log ('' if none).
+
+    ``choice`` (the argument) wins, then ``HEXAPOD_DISCOVERY``, then localhost; an
+    unknown value is a GraphError, not a silent fallback.
+    """
+    source = '--discovery' if choice else DISCOVERY_ENV
+    value = (choice or env.get(DISCOVERY_ENV) or 'localhost').strip().lower()
+    if value not in DISCOVERY:
+        raise GraphError(f'{source}={value!r}: expected one of {sorted(DISCOVERY)}')
+    chosen = DISCOVERY[value]
+    inherited = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')
+    note = ''
+    if inherited and inherited != chosen:
+        note = (f'ROS_AUTOMATIC_DISCOVERY_RANGE={inherited} from the environment replaced by '
+                f'{chosen} (open the graph with --discovery subnet or {DISCOVERY_ENV}=subnet)')
+    return chosen, note
 
 
 def parse_set(items: list[str]) -> dict[str, dict[str, Any]]:
@@ -44,14 +72,22 @@ def build_parser() -> argparse.ArgumentParser:
                         help='override a parameter of one node (repeatable)')
     parser.add_argument('--log-dir', type=pathlib.Path, default=None,
                         help='write each node\'s output to <dir>/<node>.log')
+    parser.add_argument('--discovery', choices=sorted(DISCOVERY), default=None,
+                        help=f'DDS discovery range (default: ${DISCOVERY_ENV}, else '
+                             'localhost); subnet lets a teleop or viewer on the robot\'s '
+                             'network join')
     return parser
 
 
 def main(args: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format='[bringup] %(message)s')
     opts = build_parser().parse_args(args)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
+        chosen, note = discovery_range(opts.discovery, dict(os.environ))
+        if note:
+            LOG.warning('%s', note)
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = chosen
+        LOG.info('discovery range %s', chosen)
         graph = load_graph(opts.graph)
         overrides = {'use_sim_time': True} if opts.use_sim_time else {}
         return run_graph(graph, namespace=opts.namespace, overrides=overrides,

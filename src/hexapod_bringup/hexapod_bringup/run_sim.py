@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
+from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
@@ -85,7 +86,7 @@ class ScenarioNode(Node):
             self.create_subscription(JointState, topic, self._on_controller_command, command_qos)
         self.create_timer(0.05, self._publish_cmd)
         self._states: dict[str, str] = {}
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, 50)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
 
     @property
     def elapsed(self) -> float:
@@ -107,7 +108,10 @@ class ScenarioNode(Node):
         self.push_pub.publish(msg)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        own = self.get_namespace().strip('/')
         for status in msg.status:
+            if status_namespace(status.name) != own:  # another robot on the domain
+                continue
             values = {kv.key: kv.value for kv in status.values}
             state = values.get('state')
             if state is None or self._states.get(status.name) == state:

@@ -66,3 +66,17 @@ def test_run_sims_realtime_option_reaches_every_node_and_is_validated() -> None:
     assert {n.realtime for n in graph.nodes} == {'priority=80,gc=freeze'}
     with pytest.raises(GraphError, match='--realtime: priority must be 0-99'):
         with_realtime(load_graph('sim_policy'), 'priority=500')
+
+
+def test_discovery_stays_local_unless_opened_explicitly():
+    from hexapod_bringup.bringup import discovery_range
+
+    assert discovery_range(None, {}) == ('LOCALHOST', '')
+    # An inherited SUBNET alone does not open the robot; it is said.
+    chosen, note = discovery_range(None, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
+    assert chosen == 'LOCALHOST' and 'replaced by LOCALHOST' in note
+    assert discovery_range(None, {'HEXAPOD_DISCOVERY': 'subnet'})[0] == 'SUBNET'
+    # The argument wins over the unit-file variable.
+    assert discovery_range('localhost', {'HEXAPOD_DISCOVERY': 'subnet'})[0] == 'LOCALHOST'
+    with pytest.raises(GraphError, match='HEXAPOD_DISCOVERY'):
+        discovery_range(None, {'HEXAPOD_DISCOVERY': 'everywhere'})

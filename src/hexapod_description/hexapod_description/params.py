@@ -214,9 +214,7 @@ def _render(value: Any) -> str:
         return repr(value)
     if isinstance(value, (list, tuple)):
         return '[' + ', '.join(_render(v) for v in value) + ']'
-    if isinstance(value, float):
-        return f'{value:g}' if abs(value) >= 1e-4 or value == 0.0 else f'{value:.3e}'
-    return str(value)
+    return repr(value)  # a float's shortest exact form (0.02, 1.0, 1e-06)
 
 
 #: Markers around a node's generated table in its package README.

@@ -85,7 +85,7 @@ def test_descriptor_carries_type_range_and_constraints():
 def test_help_and_markdown_list_every_parameter():
     text = TABLE.help_text()
     assert text.startswith('usage: ros2 run demo_pkg demo ')
-    assert '  rate_hz (double, default 50; in (0, 1000])' in text
+    assert '  rate_hz (double, default 50.0; in (0, 1000])' in text
     assert 'enabled (bool, default true) [settable at run time]' in text
     assert 'exit status: 0' in text
     table = TABLE.markdown()

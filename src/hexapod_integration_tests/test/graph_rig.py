@@ -49,7 +49,7 @@ class Probe(Node):
         self.create_subscription(JointState, 'joint_effort_cmd', self._on_effort, reliable)
         self.create_subscription(JointState, 'joint_states', self._on_state,
                                  qos_profile_sensor_data)
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
 
     def _on_effort(self, msg: JointState) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
