@@ -195,7 +195,10 @@ def robot_mjcf() -> str:
     _el(torso, 'geom', name='deck_visual', type='box', mass='0', material='deck',
         size=(DECK_XY[0] / 2, DECK_XY[1] / 2, DECK_HEIGHT / 2),
         pos=(0, 0, c.TORSO_SIZE[2] / 2 + DECK_HEIGHT / 2))
-    _el(torso, 'site', name='imu', type='box', size='0.01 0.01 0.005')
+    # REP-105 / REP-120 frames, named as the messages name them: base_link (sim/odom's
+    # child frame) and imu_link (imu/data's frame_id), both at the torso origin, torso axes.
+    _el(torso, 'site', name='base_link', type='sphere', size='0.005')
+    _el(torso, 'site', name='imu_link', type='box', size='0.01 0.01 0.005')
     for leg in range(c.NUM_LEGS):
         _leg(torso, leg)
 
@@ -203,9 +206,9 @@ def robot_mjcf() -> str:
     for joint in c.JOINT_NAMES:
         _el(actuator, 'motor', name=joint, joint=joint, class_='hexapod')
     sensor = _el(root, 'sensor')
-    _el(sensor, 'framequat', name='imu_quat', objtype='site', objname='imu')
-    _el(sensor, 'gyro', name='imu_gyro', site='imu')
-    _el(sensor, 'accelerometer', name='imu_accel', site='imu')
+    _el(sensor, 'framequat', name='imu_quat', objtype='site', objname='imu_link')
+    _el(sensor, 'gyro', name='imu_gyro', site='imu_link')
+    _el(sensor, 'accelerometer', name='imu_accel', site='imu_link')
     for leg_name in c.LEG_NAMES:
         _el(sensor, 'touch', name=f'{leg_name}_foot_touch', site=f'{leg_name}_foot')
     keyframe = _el(root, 'keyframe')
@@ -339,7 +342,11 @@ def urdf(robot_xml: str | None = None) -> str:
     model = mujoco.MjModel.from_xml_string(robot_xml or robot_mjcf())
     robot = _el(None, 'robot', name='hexapod')
     robot.append(ET.Comment(GENERATED_NOTE))
+    # REP-105: base_link is the root (no inertia, as KDL wants of a root), the torso body
+    # hangs on it at the same pose and keeps the MJCF body's name.
+    _el(robot, 'link', name='base_link')
     torso = _el(robot, 'link', name='torso')
+    _fixed(robot, 'base_joint', 'base_link', 'torso', (0, 0, 0))
     _inertial_block(torso, model, 'torso')
     _visual_and_collision(torso, (0, 0, 0), (0, 0, 0), 'box', size=c.TORSO_SIZE)
     _el(robot, 'link', name='imu_link')

@@ -252,7 +252,7 @@ class ModelIds:
     root_qpos_adr: int  #: free joint 'root': [adr:adr+3] position, [adr+3:adr+7] quat wxyz
     root_dof_adr: int  #: [adr:adr+3] linear velocity (world), [adr+3:adr+6] angular (body)
     torso_body: int
-    imu_site: int  #: site 'imu' at the torso centre, torso axes
+    imu_site: int  #: site 'imu_link' (imu/data's frame) at the torso centre, torso axes
     foot_site: np.ndarray  #: (6,) sites '<leg>_foot' at the foot-sphere centres
     foot_geom: np.ndarray  #: (6,) collision spheres '<leg>_foot_geom'
     torso_geoms: np.ndarray  #: collision geoms of the torso
@@ -290,7 +290,7 @@ class ModelIds:
             root_qpos_adr=int(model.jnt_qposadr[root]),
             root_dof_adr=int(model.jnt_dofadr[root]),
             torso_body=torso,
-            imu_site=_id(model, obj.mjOBJ_SITE, 'imu'),
+            imu_site=_id(model, obj.mjOBJ_SITE, 'imu_link'),
             foot_site=_frozen([_id(model, obj.mjOBJ_SITE, f'{leg}_foot')
                                for leg in c.LEG_NAMES]),
             foot_geom=foot_geom,

@@ -139,6 +139,25 @@ def test_foot_positions_agree_at_random_angles(urdf, robot) -> None:
     assert worst < 1e-3, f'URDF and MJCF feet differ by up to {worst * 1e3:.3f} mm'
 
 
+def test_rep105_frames_agree_with_the_messages(urdf, robot) -> None:
+    """base_link (sim/odom child) and imu_link (imu/data frame) are the same frames in both
+    files; the URDF is rooted at base_link, as robot_state_publisher and REP-105 expect."""
+    children = {j.child for j in urdf.joints.values()}
+    links = {link.get('name') for link in urdf.root.iter('link')}
+    assert links - children == {'base_link'}
+    assert urdf.joints['torso'].parent == 'base_link'
+    data = _mjcf_kinematics(robot, c.DEFAULT_JOINT_POS)
+    torso = data.body('torso')
+    for frame in ('base_link', 'imu_link'):
+        pose = urdf.link_pose(frame, {})
+        site = data.site(frame)
+        np.testing.assert_allclose(pose[:3, 3], site.xpos, atol=1e-12, err_msg=frame)
+        np.testing.assert_allclose(pose[:3, :3], site.xmat.reshape(3, 3), atol=1e-12)
+        np.testing.assert_allclose(site.xpos, torso.xpos, atol=1e-12)
+    for leg in c.LEG_NAMES:
+        assert f'{leg}_foot' in links and data.site(f'{leg}_foot').id >= 0
+
+
 def test_joint_axes_agree(urdf, robot) -> None:
     """Same axis direction in the world for every joint, not only the same foot point."""
     model, _ = robot

@@ -25,7 +25,7 @@ def test_design_names_exist(model) -> None:
     bodies = {'torso'} | {f'{leg}_{p}' for leg in c.LEG_NAMES for p in ('coxa', 'femur', 'tibia')}
     assert bodies <= _names(model, obj.mjOBJ_BODY, model.nbody)
     assert set(c.JOINT_NAMES) | {'root'} <= _names(model, obj.mjOBJ_JOINT, model.njnt)
-    assert {'imu'} | {f'{leg}_foot' for leg in c.LEG_NAMES} <= _names(
+    assert {'imu_link', 'base_link'} | {f'{leg}_foot' for leg in c.LEG_NAMES} <= _names(
         model, obj.mjOBJ_SITE, model.nsite)
     assert {f'{leg}_foot_geom' for leg in c.LEG_NAMES} <= _names(model, obj.mjOBJ_GEOM,
                                                                  model.ngeom)
@@ -50,7 +50,7 @@ def test_model_ids_follow_joint_names_order(model) -> None:
         assert model.site(int(ids.foot_site[i])).name == f'{leg}_foot'
         assert model.geom(int(ids.foot_geom[i])).name == f'{leg}_foot_geom'
     assert model.body(ids.torso_body).name == 'torso'
-    assert model.site(ids.imu_site).name == 'imu'
+    assert model.site(ids.imu_site).name == 'imu_link'
     assert ids.root_qpos_adr == model.joint('root').qposadr[0]
     assert ids.root_dof_adr == model.joint('root').dofadr[0]
     assert ids.imu_quat_adr == model.sensor('imu_quat').adr[0]
@@ -144,7 +144,7 @@ def test_model_ids_rejects_wrong_sensor_kind() -> None:
     spec = _spec()
     spec.delete(spec.sensor('imu_gyro'))
     spec.add_sensor(name='imu_gyro', type=mujoco.mjtSensor.mjSENS_VELOCIMETER,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname='imu')
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname='imu_link')
     with pytest.raises(ModelContractError, match="sensor 'imu_gyro'"):
         ModelIds.from_model(spec.compile())
 

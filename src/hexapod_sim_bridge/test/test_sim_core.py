@@ -35,7 +35,7 @@ def test_ids_are_looked_up_by_name(flat_model):
         assert core.ids.qpos_adr[i] == flat_model.joint(name).qposadr[0]
         assert core.ids.dof_adr[i] == flat_model.joint(name).dofadr[0]
         assert flat_model.actuator(int(core.ids.actuator[i])).name == name
-    assert core.ids.imu_site == flat_model.site('imu').id
+    assert core.ids.imu_site == flat_model.site('imu_link').id
 
 
 def test_readings_are_in_joint_names_order(flat_model):

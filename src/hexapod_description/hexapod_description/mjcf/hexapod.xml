@@ -63,7 +63,8 @@
       <geom name="torso_geom" class="collision" type="box" size="0.15 0.1 0.03" />
       <geom name="torso_visual" type="box" size="0.15 0.1 0.03" mass="2.076" />
       <geom name="deck_visual" type="box" mass="0" material="deck" size="0.1 0.07 0.00993346654" pos="0 0 0.03993346654" />
-      <site name="imu" type="box" size="0.01 0.01 0.005" />
+      <site name="base_link" type="sphere" size="0.005" />
+      <site name="imu_link" type="box" size="0.01 0.01 0.005" />
       <body name="lf_coxa" pos="0.15 0.1 0" quat="0.9238795325 0 0 0.3826834324">
         <joint name="lf_base" class="base" />
         <geom name="lf_coxa_geom" class="coxa_collision" />
@@ -195,9 +196,9 @@
     <motor name="rr_elbow" joint="rr_elbow" class="hexapod" />
   </actuator>
   <sensor>
-    <framequat name="imu_quat" objtype="site" objname="imu" />
-    <gyro name="imu_gyro" site="imu" />
-    <accelerometer name="imu_accel" site="imu" />
+    <framequat name="imu_quat" objtype="site" objname="imu_link" />
+    <gyro name="imu_gyro" site="imu_link" />
+    <accelerometer name="imu_accel" site="imu_link" />
     <touch name="lf_foot_touch" site="lf_foot" />
     <touch name="lm_foot_touch" site="lm_foot" />
     <touch name="lr_foot_touch" site="lr_foot" />

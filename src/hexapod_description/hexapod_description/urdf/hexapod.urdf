@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
 <robot name="hexapod">
   <!-- Generated from constants.py by the module hexapod_description.assets; do not edit. Regenerate with its write option (see its help). -->
+  <link name="base_link" />
   <link name="torso">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -20,6 +21,11 @@
       </geometry>
     </collision>
   </link>
+  <joint name="base_joint" type="fixed">
+    <parent link="base_link" />
+    <child link="torso" />
+    <origin xyz="0 0 0" rpy="0 0 0" />
+  </joint>
   <link name="imu_link" />
   <joint name="imu_joint" type="fixed">
     <parent link="torso" />
