@@ -144,6 +144,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
         logger.fatal(f'unexpected arguments {user_args} (parameters go after --ros-args: '
                      f'-p NAME:=VALUE; --help lists them)')
         return EXIT_REFUSED
+    refusals: tuple[type[Exception], ...] = (ParameterError, StartupError, *refuse)
     received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
     node = None
     status = EXIT_OK
@@ -152,7 +153,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
         if start is not None:
             start(node)
         spin_until_signal(node, received)
-    except (ParameterError, StartupError, *refuse) as exc:
+    except refusals as exc:
         logger.fatal(f'refusing to start: {exc}')
         status = EXIT_REFUSED
     except Exception:  # logged with its traceback, then a clear exit status
