@@ -20,7 +20,7 @@ from hexapod_bringup.scenario import (HeadingHold, Recording, Segment, command_a
 from hexapod_policy.config import PARAMETER_NAMES, NodeConfig
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.runner import InferenceStatus, PolicyRunner
-from hexapod_sim_bridge.sim_bridge_node import default_params, sim_config
+from hexapod_sim_bridge.sim_bridge_node import PARAMETERS as SIM_PARAMETERS, sim_config
 from hexapod_sim_bridge.sim_core import SimCore
 
 #: Parameters every node has that are not the node's own (ROS sets them).
@@ -49,7 +49,8 @@ def run_reference(graph: GraphSpec, profile: Sequence[Segment], *,
     """
     overrides = node_overrides or {}
     sim_spec, policy_spec = _node(graph, 'sim_bridge'), _node(graph, 'policy_node')
-    sim_values = default_params(**_own(node_parameters(sim_spec, overrides.get(sim_spec.name))))
+    sim_values = SIM_PARAMETERS.defaults(
+        **_own(node_parameters(sim_spec, overrides.get(sim_spec.name))))
     core = SimCore(sim_config(sim_values))
     policy_values = _own(node_parameters(policy_spec, overrides.get(policy_spec.name)))
     cfg = NodeConfig.from_values({k: v for k, v in policy_values.items()

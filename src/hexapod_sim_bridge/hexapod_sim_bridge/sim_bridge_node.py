@@ -2,37 +2,37 @@
 
 A thin rclpy layer over :class:`hexapod_sim_bridge.sim_core.SimCore`. Topics (relative
 names, docs/design.md §3): publishes ``joint_states`` and ``imu/data`` (sensor-data QoS)
-every control period, ``sim/odom`` (ground truth, evaluation only), ``diagnostics`` (1 Hz)
-and, on sim time, ``/clock``; subscribes ``joint_effort_cmd`` and ``joint_position_cmd``
-(reliable, depth 1) and ``sim/push`` (geometry_msgs/Vector3, a torso kick in m/s, world
-frame; evaluation only). Services ``~/reset`` (std_srvs/Trigger) and ``~/pause``
-(std_srvs/SetBool).
+every control period, ``sim/odom`` (ground truth, evaluation only), ``/diagnostics``
+(absolute, 1 Hz, status ``sim_bridge: simulation``) and, on sim time, ``/clock``;
+subscribes ``joint_effort_cmd`` and ``joint_position_cmd`` (reliable, depth 1) and
+``sim/push`` (geometry_msgs/Vector3, a torso kick in m/s, world frame; evaluation only).
+Services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
 
 Time: ``mode: realtime`` steps one period per tick of a wall-clock (steady) timer;
 ``mode: lockstep`` steps one period per accepted command (or after ``lockstep_timeout``
 wall seconds without one). Stamps are sim time, published on ``/clock`` before the
 sensor messages of each step, in lockstep and in realtime with ``use_sim_time``; in
 realtime without it they are the node's (wall) clock and no ``/clock`` is published.
+
+Parameters: :data:`PARAMETERS` (hexapod_description.params), all read-only; ``main`` is
+``run_node``'s: exit 0 on a stop, 2 when start-up is refused (a bad parameter, a scene
+that does not load, video unavailable), 1 on any other failure.
 """
 
 from __future__ import annotations
 
 import math
-import sys
+import pathlib
 import time
 from collections import Counter
-from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from dataclasses import fields
+from typing import Any, Mapping, Sequence
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -40,119 +40,145 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
 
 from hexapod_description.constants import JOINT_NAMES
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
+from hexapod_description.diagnostics import KIND_MUJOCO, DiagnosticsPublisher, Level, \
+    hardware_id
 from hexapod_description.joint_command import (CommandError, EffortCommand,
                                                parse_effort_command, parse_position_command)
+from hexapod_description.model import MAX_ROUGH_HEIGHT
+from hexapod_description.params import COVARIANCE_RULE, Param, ParameterError, ParamTable, \
+    covariance3x3, diagonal3x3
+from hexapod_description.ros_spin import StartupError, run_node
 from hexapod_sim_bridge.sensors import SensorConfig
 from hexapod_sim_bridge.sim_core import ModelLoadError, PhysicsConfig, SimConfig, SimCore
 from hexapod_sim_bridge.video import VideoUnavailableError
 
 MODES = ('realtime', 'lockstep')
+#: Suffixes of the video files the bridge can write (VideoRecorder).
+VIDEO_SUFFIXES = ('.gif', '.mp4')
 
 _DXL_POSITION_UNIT = 2.0 * math.pi / 4096.0        # Present Position, 4096 per turn
 _DXL_VELOCITY_UNIT = 0.229 * 2.0 * math.pi / 60.0  # Present Velocity, 0.229 rpm
 _DXL_EFFORT_UNIT = 2.69e-3 * 4.1 / 2.3             # Present Current 2.69 mA x (4.1 N m / 2.3 A)
 
 
-def _diagonal(*variances: float) -> list[float]:
-    """Row-major 3x3 matrix with ``variances`` on the diagonal."""
-    return [variances[i // 4] if i % 4 == 0 else 0.0 for i in range(9)]
+def _non_empty(value: str) -> str:
+    """A :attr:`Param.check`: frame ids and the scene name must say something."""
+    if not value:
+        raise ValueError('must not be empty')
+    return value
 
 
-def _covariance(name: str, values) -> list[float]:
-    """Check a row-major 3x3 covariance: 9 finite values, symmetric, diagonal >= 0."""
-    values = [float(v) for v in values]
-    if len(values) != 9 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f'{name} must be 9 finite numbers (row-major 3x3), got {values}')
-    matrix = np.array(values).reshape(3, 3)
-    symmetric = np.allclose(matrix, matrix.T, rtol=1e-12, atol=0.0)
-    if np.any(np.diag(matrix) < 0.0) or not symmetric:
-        raise ValueError(f'{name} must be symmetric with a diagonal >= 0, got {values}')
-    return values
+def _video_path(value: str) -> str:
+    """A :attr:`Param.check`: '' (no video) or a file VideoRecorder can write."""
+    if value and pathlib.Path(value).suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f'must be \'\' or end in .gif or .mp4, got {value!r}')
+    return value
 
 
-@dataclass(frozen=True)
-class Param:
-    """One declared parameter: name, typed default, description."""
-
-    name: str
-    default: object
-    description: str
+def _frame_param(name: str, default: str, description: str) -> Param:
+    """A frame id: an empty one would publish messages no tf consumer can place."""
+    return Param(name, default, description, check=_non_empty, rule='non-empty')
 
 
-#: Every parameter of the node, declared once; config/sim_bridge.yaml ships these values.
-PARAMETERS: tuple[Param, ...] = (
-    Param('scene', 'flat', 'scene name (flat, rough, stairs_down, stairs_up) or an MJCF path'),
-    Param('rough_height', 0.03, 'peak-to-valley height of the rough heightfield (m)'),
-    Param('terrain_seed', 0, 'seed of the rough heightfield'),
-    Param('mode', 'realtime', 'realtime (wall-clock timer) or lockstep (one period per command)'),
-    Param('control_period', 0.02, 'control period (s); a whole multiple of the physics step'),
-    Param('lockstep_timeout', 0.1, 'lockstep: wall seconds without a command before the sim '
-          'advances anyway'),
-    Param('kp', 50.0, 'joint_position_cmd PD stiffness (N m/rad)'),
-    Param('kd', 0.5, 'joint_position_cmd PD damping (N m s/rad)'),
-    Param('damping_kd', 0.5, 'watchdog damping gain (N m s/rad)'),
-    Param('command_timeout_periods', 3, 'control periods without a command before damping'),
-    Param('damping_periods', 25, 'control periods of damping before torque off'),
-    Param('hold_home_until_command', True, 'PD-hold the home pose until the first command '
-          '(false: torque off from the start)'),
-    Param('torque_speed_envelope', True, 'limit torques by the servo torque-speed envelope'),
-    Param('imu_frame_id', 'imu_link', 'frame_id of imu/data'),
-    Param('imu_orientation_covariance', _diagonal(1.0e-4, 1.0e-4, 2.5e-3),
-          'imu/data row-major 3x3 covariance of roll, pitch, yaw (rad^2), as imu_node'),
-    Param('imu_angular_velocity_covariance', _diagonal(1.0e-6, 1.0e-6, 1.0e-6),
-          'imu/data angular velocity covariance ((rad/s)^2), as imu_node'),
-    Param('imu_linear_acceleration_covariance', _diagonal(2.5e-3, 2.5e-3, 2.5e-3),
-          'imu/data linear acceleration covariance ((m/s^2)^2), as imu_node'),
-    Param('odom_frame_id', 'odom', 'frame_id of sim/odom'),
-    Param('base_frame_id', 'base_link', 'child_frame_id of sim/odom'),
-    Param('diagnostics_period', 1.0, 'diagnostics period (wall s)'),
-    Param('video_path', '', 'record an off-screen video to this .gif/.mp4 ("" = off)'),
-    Param('video_fps', 25.0, 'video frame rate'),
-    Param('video_width', 480, 'video width (px)'),
-    Param('video_height', 360, 'video height (px)'),
-    Param('sensors.seed', 0, 'seed of the sensor noise and bias draws'),
-    Param('sensors.joint_position_noise', 0.0, 'joint position noise std (rad)'),
-    Param('sensors.joint_position_bias', 0.0, 'joint position bias std (rad)'),
-    Param('sensors.joint_position_resolution', _DXL_POSITION_UNIT,
-          'joint position resolution (rad; 0 = off)'),
-    Param('sensors.joint_velocity_noise', 0.02, 'joint velocity noise std (rad/s)'),
-    Param('sensors.joint_velocity_bias', 0.0, 'joint velocity bias std (rad/s)'),
-    Param('sensors.joint_velocity_resolution', _DXL_VELOCITY_UNIT,
-          'joint velocity resolution (rad/s; 0 = off)'),
-    Param('sensors.joint_effort_noise', 0.02, 'joint effort noise std (N m)'),
-    Param('sensors.joint_effort_bias', 0.0, 'joint effort bias std (N m)'),
-    Param('sensors.joint_effort_resolution', _DXL_EFFORT_UNIT,
-          'joint effort resolution (N m; 0 = off)'),
-    Param('sensors.gyro_noise', 0.0008, 'gyro noise std (rad/s)'),
-    Param('sensors.gyro_bias', 0.0006, 'gyro bias std (rad/s)'),
-    Param('sensors.accel_noise', 0.04, 'accelerometer noise std (m/s^2)'),
-    Param('sensors.accel_bias', 0.03, 'accelerometer bias std (m/s^2)'),
-    Param('sensors.orientation_noise', 0.006, 'orientation noise std (rad)'),
-    Param('sensors.orientation_bias', 0.008, 'orientation bias std (rad)'),
-    Param('sensors.joint_latency_periods', 0, 'joint_states latency (control periods)'),
-    Param('sensors.imu_latency_periods', 0, 'imu/data latency (control periods)'),
-    Param('physics.foot_friction', 0.0, 'foot sliding friction (0 = the model\'s)'),
-    Param('physics.motor_strength', 1.0, 'scale of every motor\'s torque'),
-    Param('physics.joint_friction_scale', 1.0, 'scale of the joint frictionloss'),
-    Param('physics.damping_scale', 1.0, 'scale of the joint damping'),
-    Param('physics.armature_scale', 1.0, 'scale of the joint armature'),
-    Param('physics.base_mass_delta', 0.0, 'mass added to the torso (kg)'),
-    Param('physics.start_x', 0.0, 'start position offset along world x (m)'),
-    Param('physics.start_y', 0.0, 'start position offset along world y (m)'),
-    Param('physics.start_yaw', 0.0, 'start heading (rad)'),
-)
+def _covariance_param(name: str, default: list[float], description: str) -> Param:
+    """A sensor_msgs/Imu covariance, checked as imu_node checks its own."""
+    return Param(name, default, description, check=covariance3x3, rule=COVARIANCE_RULE)
 
-USAGE = """usage: ros2 run hexapod_sim_bridge sim_bridge [--ros-args [-p NAME:=VALUE]...
-                                               [--params-file config/sim_bridge.yaml]]
 
-MuJoCo simulation standing in for driver_node and imu_node.
-Publishes joint_states, imu/data, sim/odom, diagnostics (and /clock when on sim time:
-lockstep, or use_sim_time); subscribes joint_effort_cmd, joint_position_cmd; services
-~/reset (std_srvs/Trigger), ~/pause (std_srvs/SetBool).
+def _sensor_param(name: str, default: float, description: str) -> Param:
+    """A sensor noise / bias standard deviation or resolution: >= 0."""
+    return Param(f'sensors.{name}', default, description, low=0.0)
 
-parameters (name = default):
-""" + '\n'.join(f'  {p.name} = {p.default!r}\n      {p.description}' for p in PARAMETERS)
+
+#: Every parameter of the node, in the order of config/sim_bridge.yaml (which ships these
+#: defaults; a test keeps the two in step). All read-only: the model is built once.
+PARAMETERS = ParamTable(
+    node='sim_bridge', package='hexapod_sim_bridge', executable='sim_bridge',
+    summary='MuJoCo simulation standing in for driver_node and imu_node.\n'
+            'Publishes joint_states, imu/data, sim/odom, /diagnostics (and /clock when on sim\n'
+            'time: lockstep, or use_sim_time); subscribes joint_effort_cmd, joint_position_cmd,\n'
+            'sim/push; services ~/reset (std_srvs/Trigger), ~/pause (std_srvs/SetBool).',
+    params=(
+        Param('scene', 'flat', 'scene name (flat, rough, stairs_down, stairs_up) or an MJCF '
+              'path', check=_non_empty, rule='non-empty'),
+        Param('rough_height', 0.03, 'peak-to-valley height of the rough heightfield (m)',
+              low=0.0, high=MAX_ROUGH_HEIGHT),
+        Param('terrain_seed', 0, 'seed of the rough heightfield', low=0),
+        Param('mode', 'realtime', 'realtime (wall-clock timer) or lockstep (one period per '
+              'command)', choices=MODES),
+        Param('control_period', 0.02, 'control period (s); a whole multiple of the physics '
+              'step', low=0.0, open_low=True),
+        Param('lockstep_timeout', 0.1, 'lockstep: wall seconds without a command before the '
+              'sim advances anyway', low=0.0, open_low=True),
+        Param('kp', 50.0, 'joint_position_cmd PD stiffness (N m/rad)', low=0.0),
+        Param('kd', 0.5, 'joint_position_cmd PD damping (N m s/rad)', low=0.0),
+        Param('damping_kd', 0.5, 'watchdog damping gain (N m s/rad)', low=0.0),
+        Param('command_timeout_periods', 3, 'control periods without a command before '
+              'damping', low=1),
+        Param('damping_periods', 25, 'control periods of damping before torque off', low=1),
+        Param('hold_home_until_command', True, 'PD-hold the home pose until the first command '
+              '(false: torque off from the start)'),
+        Param('torque_speed_envelope', True, 'limit torques by the servo torque-speed '
+              'envelope'),
+        _frame_param('imu_frame_id', 'imu_link', 'frame_id of imu/data'),
+        _covariance_param('imu_orientation_covariance',
+                          diagonal3x3(1.0e-4, 1.0e-4, 2.5e-3),
+                          'imu/data row-major 3x3 covariance of roll, pitch, yaw (rad^2), '
+                          'as imu_node'),
+        _covariance_param('imu_angular_velocity_covariance',
+                          diagonal3x3(1.0e-6, 1.0e-6, 1.0e-6),
+                          'imu/data angular velocity covariance ((rad/s)^2), as imu_node'),
+        _covariance_param('imu_linear_acceleration_covariance',
+                          diagonal3x3(2.5e-3, 2.5e-3, 2.5e-3),
+                          'imu/data linear acceleration covariance ((m/s^2)^2), as '
+                          'imu_node'),
+        _frame_param('odom_frame_id', 'odom', 'frame_id of sim/odom'),
+        _frame_param('base_frame_id', 'base_link', 'child_frame_id of sim/odom'),
+        Param('diagnostics_period', 1.0, 'diagnostics period (wall s)', low=0.0,
+              open_low=True),
+        Param('video_path', '', 'record an off-screen video to this .gif/.mp4 ("" = off)',
+              check=_video_path, rule="'' or a .gif/.mp4 path"),
+        Param('video_fps', 25.0, 'video frame rate (Hz)', low=0.0, open_low=True),
+        Param('video_width', 480, 'video width (px; at most the model\'s off-screen buffer)',
+              low=16),
+        Param('video_height', 360, 'video height (px; at most the model\'s off-screen '
+              'buffer)', low=16),
+        Param('sensors.seed', 0, 'seed of the sensor noise and bias draws', low=0),
+        _sensor_param('joint_position_noise', 0.0, 'joint position noise std (rad)'),
+        _sensor_param('joint_position_bias', 0.0, 'joint position bias std (rad)'),
+        _sensor_param('joint_position_resolution', _DXL_POSITION_UNIT,
+                      'joint position resolution (rad; 0 = off)'),
+        _sensor_param('joint_velocity_noise', 0.02, 'joint velocity noise std (rad/s)'),
+        _sensor_param('joint_velocity_bias', 0.0, 'joint velocity bias std (rad/s)'),
+        _sensor_param('joint_velocity_resolution', _DXL_VELOCITY_UNIT,
+                      'joint velocity resolution (rad/s; 0 = off)'),
+        _sensor_param('joint_effort_noise', 0.02, 'joint effort noise std (N m)'),
+        _sensor_param('joint_effort_bias', 0.0, 'joint effort bias std (N m)'),
+        _sensor_param('joint_effort_resolution', _DXL_EFFORT_UNIT,
+                      'joint effort resolution (N m; 0 = off)'),
+        _sensor_param('gyro_noise', 0.0008, 'gyro noise std (rad/s)'),
+        _sensor_param('gyro_bias', 0.0006, 'gyro bias std (rad/s)'),
+        _sensor_param('accel_noise', 0.04, 'accelerometer noise std (m/s^2)'),
+        _sensor_param('accel_bias', 0.03, 'accelerometer bias std (m/s^2)'),
+        _sensor_param('orientation_noise', 0.006, 'orientation noise std (rad)'),
+        _sensor_param('orientation_bias', 0.008, 'orientation bias std (rad)'),
+        Param('sensors.joint_latency_periods', 0, 'joint_states latency (control periods)',
+              low=0),
+        Param('sensors.imu_latency_periods', 0, 'imu/data latency (control periods)', low=0),
+        Param('physics.foot_friction', 0.0, 'foot sliding friction (0 = the model\'s)',
+              low=0.0),
+        Param('physics.motor_strength', 1.0, 'scale of every motor\'s torque', low=0.0,
+              open_low=True),
+        Param('physics.joint_friction_scale', 1.0, 'scale of the joint frictionloss',
+              low=0.0),
+        Param('physics.damping_scale', 1.0, 'scale of the joint damping', low=0.0),
+        Param('physics.armature_scale', 1.0, 'scale of the joint armature', low=0.0),
+        Param('physics.base_mass_delta', 0.0, 'mass added to the torso (kg); the torso must '
+              'keep a positive mass'),
+        Param('physics.start_x', 0.0, 'start position offset along world x (m)'),
+        Param('physics.start_y', 0.0, 'start position offset along world y (m)'),
+        Param('physics.start_yaw', 0.0, 'start heading (rad)'),
+    ))
 
 _RELIABLE_1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -168,16 +194,6 @@ def _set_quaternion(target, wxyz) -> None:
 
 def _set_vector(target, xyz) -> None:
     target.x, target.y, target.z = (float(v) for v in xyz)
-
-
-def default_params(**overrides: Any) -> dict[str, Any]:
-    """Every parameter's declared default, with ``overrides`` (unknown names rejected)."""
-    values = {param.name: param.default for param in PARAMETERS}
-    unknown = set(overrides) - set(values)
-    if unknown:
-        raise ValueError(f'unknown sim_bridge parameters {sorted(unknown)}')
-    values.update(overrides)
-    return values
 
 
 def sim_config(p: Mapping[str, Any]) -> SimConfig:
@@ -196,31 +212,34 @@ def sim_config(p: Mapping[str, Any]) -> SimConfig:
 
 
 class SimBridgeNode(Node):
-    """The simulated robot's ROS face. Raises ValueError/ModelLoadError on bad parameters."""
+    """The simulated robot's ROS face.
+
+    Refuses to start (for ``run_node``'s exit 2) with ParameterError for a bad parameter
+    (including what SimConfig, the scene and the video recorder reject) and StartupError
+    when the scene cannot be loaded or video cannot be written on this machine.
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_bridge', **kwargs)
-        p = self._declare_parameters()
+        p = PARAMETERS.declare(self)
         self.mode = p['mode']
-        if self.mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
-        self.lockstep_timeout = float(p['lockstep_timeout'])
-        if not math.isfinite(self.lockstep_timeout) or self.lockstep_timeout <= 0.0:
-            raise ValueError(f'lockstep_timeout must be > 0 s, got {self.lockstep_timeout!r}')
-        if not p['diagnostics_period'] > 0.0:
-            raise ValueError(f'diagnostics_period must be > 0 s, got {p["diagnostics_period"]!r}')
-        self.covariances = tuple(_covariance(n, p[n]) for n in (
-            'imu_orientation_covariance', 'imu_angular_velocity_covariance',
-            'imu_linear_acceleration_covariance'))
-        for name in ('imu_frame_id', 'odom_frame_id', 'base_frame_id'):
-            if not p[name]:
-                raise ValueError(f'{name} must be a non-empty frame name')
-        self.config = sim_config(p)
-        self.core = SimCore(self.config)
+        self.lockstep_timeout = p['lockstep_timeout']
+        self.covariances = (p['imu_orientation_covariance'],
+                            p['imu_angular_velocity_covariance'],
+                            p['imu_linear_acceleration_covariance'])
         self.frames = (p['imu_frame_id'], p['odom_frame_id'], p['base_frame_id'])
-        if p['video_path']:
-            self.core.start_video(p['video_path'], width=p['video_width'],
-                                  height=p['video_height'], fps=p['video_fps'])
+        try:  # what the table cannot check: the physics step, the torso mass, the buffer
+            self.config = sim_config(p)
+            self.core = SimCore(self.config)
+            if p['video_path']:
+                self.core.start_video(p['video_path'], width=p['video_width'],
+                                      height=p['video_height'], fps=p['video_fps'])
+        except (ModelLoadError, VideoUnavailableError) as exc:
+            raise StartupError(str(exc)) from exc
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        self._diagnostics = DiagnosticsPublisher(self)
+        self._hardware_id = hardware_id(KIND_MUJOCO, self.config.scene)
 
         self.paused = False
         self.counts: Counter[str] = Counter()  # accepted/rejected commands, timeouts
@@ -234,7 +253,6 @@ class SimBridgeNode(Node):
                                                  qos_profile_sensor_data)
         self._pub_imu = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
         self._pub_odom = self.create_publisher(Odometry, 'sim/odom', 10)
-        self._pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         # Sim time on the stamps and on /clock in lockstep, and in realtime when this node
         # has use_sim_time (the bridge is then the graph's clock); else wall-clock stamps.
         self.sim_clock = self.mode == 'lockstep' or bool(
@@ -261,16 +279,6 @@ class SimBridgeNode(Node):
             f'scene {self.config.scene!r}, mode {self.mode}, control period '
             f'{self.config.control_period} s ({self.core.substeps} physics steps)'
             + (f', video -> {self.core.video.path}' if self.core.video else ''))
-
-    # --- parameters ---------------------------------------------------------------------
-
-    def _declare_parameters(self) -> dict[str, Any]:
-        values: dict[str, Any] = {}
-        for param in PARAMETERS:
-            descriptor = ParameterDescriptor(description=param.description, read_only=True)
-            values[param.name] = self.declare_parameter(
-                param.name, param.default, descriptor).value
-        return values
 
     # --- stepping and publishing --------------------------------------------------------
 
@@ -367,7 +375,7 @@ class SimBridgeNode(Node):
         try:
             self.core.apply_push(np.array([msg.x, msg.y, msg.z]))
         except ValueError as err:
-            self.counts['rejected push'] += 1
+            self.counts['rejected_push'] += 1
             self.last_reject = str(err)
             self.get_logger().warning(f'push rejected: {err}')
             return
@@ -395,14 +403,13 @@ class SimBridgeNode(Node):
 
     # --- diagnostics --------------------------------------------------------------------
 
-    def _publish_diagnostics(self) -> None:
+    def diagnostic_status(self) -> Any:
+        """The ``simulation`` status since the last one: state, counts, real-time factor."""
         now, sim_now = time.monotonic(), self.core.time
         wall0, sim0, counts0, divergences0 = self._diag_mark
         self._diag_mark = (now, sim_now, Counter(self.counts), self.core.divergences)
         recent = self.counts - counts0
         rtf = (sim_now - sim0) / (now - wall0) if now > wall0 else 0.0
-        status = DiagnosticStatus(name=f'{self.get_name()}: simulation',
-                                  hardware_id=f'mujoco:{self.config.scene}')
         problems = []
         if self.paused:
             problems.append('paused')
@@ -416,26 +423,25 @@ class SimBridgeNode(Node):
         diverged = self.core.divergences > divergences0
         if diverged:
             problems.insert(0, 'physics diverged: robot reset to home')
-        status.level = (DiagnosticStatus.ERROR if diverged else
-                        DiagnosticStatus.WARN if problems else DiagnosticStatus.OK)
-        status.message = '; '.join(problems) or 'running'
-        values = {
-            'mode': self.mode, 'scene': self.config.scene, 'paused': str(self.paused),
+        level = Level.ERROR if diverged else Level.WARN if problems else Level.OK
+        values: dict[str, Any] = {
+            'mode': self.mode, 'scene': self.config.scene, 'paused': self.paused,
             'control_state': self.core.state.value, 'sim_time_s': f'{sim_now:.3f}',
-            'control_steps': str(self.core.steps), 'real_time_factor': f'{rtf:.3f}',
-            'periods_since_command': str(self.core.periods_since_command),
-            'divergences': str(self.core.divergences),
+            'control_steps': self.core.steps, 'real_time_factor': f'{rtf:.3f}',
+            'periods_since_command': self.core.periods_since_command,
+            'divergences': self.core.divergences,
             'last_reject': self.last_reject,
         }
         for key in ('accepted_effort', 'accepted_position', 'rejected_effort',
-                    'rejected_position', 'lockstep_timeouts'):
-            values[key] = str(self.counts[key])
+                    'rejected_position', 'rejected_push', 'lockstep_timeouts'):
+            values[key] = self.counts[key]
         for key in sorted(k for k in self.counts if k.startswith('rejected_')):
-            values.setdefault(key, str(self.counts[key]))
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self._stamp()
-        self._pub_diag.publish(array)
+            values.setdefault(key, self.counts[key])
+        return self._diagnostics.status('simulation', level, '; '.join(problems) or 'running',
+                                        values, self._hardware_id)
+
+    def _publish_diagnostics(self) -> None:
+        self._diagnostics.publish([self.diagnostic_status()], stamp=self._stamp())
 
     def destroy_node(self) -> None:
         """Finish the video (if any) before the node goes."""
@@ -448,33 +454,13 @@ class SimBridgeNode(Node):
         super().destroy_node()
 
 
-def _wants_help(argv: list[str]) -> bool:
-    user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    return any(a in ('-h', '--help') for a in user_args)
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run hexapod_sim_bridge sim_bridge [--ros-args ...]``; ``--help`` exits without ROS.
 
-
-def main(args: list[str] | None = None) -> int:
-    """Entry point; ``args`` is a full argv (program name first), default ``sys.argv``."""
-    argv = list(sys.argv if args is None else args)
-    if _wants_help(argv):
-        print(USAGE)
-        return 0
-    # rclpy's own SIGINT handler shuts the context down under a running callback, whose
-    # next publish then raises: stop on a flag, between callbacks, instead.
-    received = init_without_signal_handlers(argv)
-    try:
-        node = SimBridgeNode()
-    except (ValueError, ModelLoadError, VideoUnavailableError, ParameterException) as err:
-        rclpy.logging.get_logger('sim_bridge').fatal(f'cannot start: {err}')
-        rclpy.try_shutdown()
-        return 1
-    try:
-        spin_until_signal(node, received)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    ``args`` is a full argv (program name first), default ``sys.argv``.
+    """
+    return run_node(PARAMETERS, SimBridgeNode, args)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

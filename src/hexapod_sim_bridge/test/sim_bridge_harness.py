@@ -25,6 +25,8 @@ from sensor_msgs.msg import Imu, JointState
 from hexapod_sim_bridge.sim_bridge_node import SimBridgeNode
 
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: Status names of the bridge the harness starts (root namespace, default node name).
+DIAGNOSTICS_PREFIX = 'sim_bridge: '
 
 
 class RosHarness:
@@ -40,9 +42,11 @@ class RosHarness:
         for topic, kind, qos in (('joint_states', JointState, qos_profile_sensor_data),
                                  ('imu/data', Imu, qos_profile_sensor_data),
                                  ('sim/odom', Odometry, 10),
-                                 ('diagnostics', DiagnosticArray, 10),
                                  ('/clock', Clock, 10)):
             self.probe.create_subscription(kind, topic, self._recorder(topic), qos)
+        # /diagnostics is shared by every node on the domain: keep the bridge's statuses
+        # (received['/diagnostics'] holds DiagnosticStatus, not arrays).
+        self.probe.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self.effort_pub = self.probe.create_publisher(JointState, 'joint_effort_cmd',
                                                       COMMAND_QOS)
         self.position_pub = self.probe.create_publisher(JointState, 'joint_position_cmd',
@@ -50,6 +54,10 @@ class RosHarness:
 
     def _recorder(self, topic: str) -> Callable:
         return lambda msg: self.received[topic].append(msg)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.received['/diagnostics'].extend(
+            s for s in msg.status if s.name.startswith(DIAGNOSTICS_PREFIX))
 
     def add(self, node):
         self.nodes.append(node)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 
 import pytest
+import rclpy
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
@@ -16,6 +17,7 @@ from hexapod_sim_bridge.sim_bridge_node import PARAMETERS, main
 PACKAGE = 'hexapod_sim_bridge'
 EXECUTABLE = pathlib.Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / 'sim_bridge'
 CONFIG = pathlib.Path(get_package_share_directory(PACKAGE)) / 'config' / 'sim_bridge.yaml'
+README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
 
 
 def _flatten(tree: dict, prefix: str = '') -> dict:
@@ -30,10 +32,13 @@ def _flatten(tree: dict, prefix: str = '') -> dict:
 
 def test_help_prints_usage_and_exits_zero_without_ros(capsys):
     assert main(['sim_bridge', '--help']) == 0
+    assert not rclpy.ok()
     out = capsys.readouterr().out
-    assert 'usage:' in out and 'joint_effort_cmd' in out
-    for param in PARAMETERS:
-        assert param.name in out
+    assert out.startswith('usage: ros2 run hexapod_sim_bridge sim_bridge')
+    assert 'joint_effort_cmd' in out and '2 refused to start' in out
+    for name in PARAMETERS.names:
+        assert f'  {name} (' in out
+    assert "  mode (string, default 'realtime'; one of realtime, lockstep)" in out
 
 
 def test_installed_executable_handles_help():
@@ -43,16 +48,32 @@ def test_installed_executable_handles_help():
     assert 'lockstep' in result.stdout
 
 
+def test_unexpected_arguments_are_refused_with_exit_2():
+    result = subprocess.run([str(EXECUTABLE), '--verbose'], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert 'unexpected arguments' in result.stdout + result.stderr
+
+
 def test_shipped_yaml_holds_exactly_the_declared_defaults():
     params = _flatten(yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters'])
-    declared = {p.name: p.default for p in PARAMETERS}
-    assert set(params) == set(declared)
+    declared = PARAMETERS.defaults()
+    assert tuple(params) == PARAMETERS.names  # same names, same order
     for name, default in declared.items():
         assert type(params[name]) is type(default), name
         if isinstance(default, float):
             assert math.isclose(params[name], default, rel_tol=1e-12), name
         else:
             assert params[name] == default, name
+    assert PARAMETERS.validate(params) == PARAMETERS.validate(declared)
+
+
+def test_readme_parameter_table_is_the_generated_one():
+    section = PARAMETERS.readme_section(README.read_text())
+    assert section is not None, 'README lacks the generated parameter section'
+    assert section == PARAMETERS.markdown(), (
+        'regenerate: python -c "from hexapod_sim_bridge.sim_bridge_node import PARAMETERS; '
+        'print(PARAMETERS.markdown())"')
 
 
 def _start(*ros_args: str, params_file: bool = True) -> subprocess.Popen:
@@ -90,12 +111,15 @@ def test_process_with_shipped_yaml_publishes_and_stops_cleanly(ros):
 # rcl keeps a params-file value when a later -p gives the same name another type, so
 # the type error is shown without the file.
 @pytest.mark.parametrize('value, params_file, expected', [
-    ('mode:=fast', True, "mode must be one of ('realtime', 'lockstep'), got 'fast'"),
-    ('sensors.gyro_noise:=-1.0', True, 'gyro_noise must be a finite number >= 0'),
-    ('kp:=fifty', False, "parameter 'kp' to 'fifty' of type 'STRING', expecting type 'DOUBLE'"),
+    ('mode:=fast', True, "mode must be one of ['realtime', 'lockstep'], got 'fast'"),
+    ('sensors.gyro_noise:=-1.0', True, 'sensors.gyro_noise: Invalid parameter value (-1.0)'),
+    ('kp:=fifty', False, "kp must be a finite double, got 'fifty'"),
+    ('control_period:=0.012', True, 'not a whole multiple of the physics timestep'),
+    ('scene:=moon', True, "scene 'moon' is neither one of"),
 ])
-def test_process_with_a_bad_parameter_exits_with_a_clear_message(value, params_file, expected):
+def test_process_with_a_bad_parameter_refuses_with_exit_2(value, params_file, expected):
     proc = _start('-p', value, params_file=params_file)
     out = _finish(proc, interrupt=False)
-    assert proc.returncode == 1, out
+    assert proc.returncode == 2, out
+    assert 'refusing to start: ' in out
     assert expected in out

@@ -1,22 +1,27 @@
 """The sim bridge node over real rclpy/DDS: topics, QoS, frames, lockstep, rejection, services."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.exceptions import ParameterException
+from geometry_msgs.msg import Vector3
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from sim_bridge_harness import stamp_s
+from sim_bridge_harness import COMMAND_QOS, stamp_s
 from hexapod_description.constants import (DEFAULT_JOINT_POS, HOME_TORSO_HEIGHT, JOINT_INDEX,
                                            JOINT_NAMES, NUM_JOINTS)
+from hexapod_description.diagnostics import values_of
+from hexapod_description.params import ParameterError
+from hexapod_description.ros_spin import StartupError
 from hexapod_sim_bridge.sim_bridge_node import PARAMETERS
-from hexapod_sim_bridge.sim_core import ControlState, ModelLoadError
+from hexapod_sim_bridge.sim_core import ControlState
 
-NOISE_FREE = {p.name: type(p.default)(0) for p in PARAMETERS
+NOISE_FREE = {p.name: type(p.default)(0) for p in PARAMETERS.params
               if p.name.startswith('sensors.') and p.name != 'sensors.seed'}
 #: Lockstep that only steps on commands within a test's lifetime.
 LOCKSTEP = dict(mode='lockstep', lockstep_timeout=600.0, diagnostics_period=0.1)
@@ -37,18 +42,18 @@ def position_msg(values) -> JointState:
 
 
 def latest_status(ros) -> DiagnosticStatus:
-    return ros.received['diagnostics'][-1].status[0]
+    return ros.received['/diagnostics'][-1]
 
 
 def status_values(status: DiagnosticStatus) -> dict:
-    return {kv.key: kv.value for kv in status.values}
+    return values_of(status)
 
 
 def test_realtime_publishes_like_driver_and_imu_nodes(ros):
     bridge = ros.bridge(mode='realtime', diagnostics_period=0.2)
     ros.spin_until(lambda: all(len(ros.received[t]) >= 5 for t in
                                ('joint_states', 'imu/data', 'sim/odom'))
-                   and ros.received['diagnostics'])
+                   and ros.received['/diagnostics'])
     js = ros.received['joint_states'][-1]
     assert list(js.name) == list(JOINT_NAMES)
     assert len(js.position) == len(js.velocity) == len(js.effort) == NUM_JOINTS
@@ -59,7 +64,7 @@ def test_realtime_publishes_like_driver_and_imu_nodes(ros):
     assert imu.header.frame_id == 'imu_link'
     assert imu.linear_acceleration.z == pytest.approx(9.81, abs=0.3)  # m/s^2, +g up
     assert abs(imu.orientation.w) > 0.99
-    declared = {p.name: p.default for p in PARAMETERS}
+    declared = PARAMETERS.defaults()
     for cov, name in ((imu.orientation_covariance, 'imu_orientation_covariance'),
                       (imu.angular_velocity_covariance, 'imu_angular_velocity_covariance'),
                       (imu.linear_acceleration_covariance,
@@ -152,7 +157,7 @@ def test_malformed_effort_is_rejected_counted_and_not_applied(ros, make_bad):
     assert bridge.core.state is ControlState.HOLD  # nothing applied
     assert bridge.core.steps == 0
     assert bridge.last_reject.startswith('joint_effort_cmd')
-    ros.spin_until(lambda: ros.received['diagnostics']
+    ros.spin_until(lambda: ros.received['/diagnostics']
                    and status_values(latest_status(ros))['rejected_effort'] == '1')
     assert latest_status(ros).level == DiagnosticStatus.WARN
     ros.effort_pub.publish(effort_msg(np.zeros(NUM_JOINTS)))  # the sim keeps running
@@ -207,7 +212,7 @@ def test_pause_service_freezes_lockstep_stepping(ros):
     ros.effort_pub.publish(effort_msg(np.zeros(NUM_JOINTS)))
     ros.spin_until(lambda: bridge.counts['accepted_effort'] == 1)
     assert bridge.core.steps == 0  # accepted and held, but no time passes
-    ros.spin_until(lambda: ros.received['diagnostics']
+    ros.spin_until(lambda: ros.received['/diagnostics']
                    and 'paused' in latest_status(ros).message)
     assert ros.call(client, SetBool.Request(data=False)).message == 'running'
     ros.effort_pub.publish(effort_msg(np.zeros(NUM_JOINTS)))
@@ -232,13 +237,13 @@ def test_watchdog_trips_to_damping_in_lockstep_timeouts(ros):
     ros.wait_for_commands_matched()
     ros.effort_pub.publish(effort_msg(np.full(NUM_JOINTS, 0.2)))
     ros.spin_until(lambda: bridge.core.state is ControlState.OFF)
-    ros.spin_until(lambda: ros.received['diagnostics']
+    ros.spin_until(lambda: ros.received['/diagnostics']
                    and status_values(latest_status(ros))['control_state'] == 'off')
     assert 'watchdog' in latest_status(ros).message
 
 
 def test_default_imu_noise_matches_the_published_covariance():
-    declared = {p.name: p.default for p in PARAMETERS}
+    declared = PARAMETERS.defaults()
     for sensor, name in (('orientation', 'imu_orientation_covariance'),
                          ('gyro', 'imu_angular_velocity_covariance'),
                          ('accel', 'imu_linear_acceleration_covariance')):
@@ -247,18 +252,95 @@ def test_default_imu_noise_matches_the_published_covariance():
         assert variance == pytest.approx(declared[name][0], rel=1e-6), sensor
 
 
+def out_of_range(name: str) -> str:
+    """What a value outside a declared range is refused with (rclpy checks the range)."""
+    return rf'^{re.escape(name)}: Invalid parameter value .* out of range'
+
+
+# A bound the descriptor's range excludes is refused by rclpy at declare time; an open
+# bound (> 0: the range includes 0) and every other rule by the table's own check.
 @pytest.mark.parametrize('params, error, match', [
-    (dict(mode='fast'), ValueError, 'mode'),
-    (dict(lockstep_timeout=0.0), ValueError, 'lockstep_timeout'),
-    (dict(kp=-5.0), ValueError, 'kp'),
-    (dict(control_period=0.012), ValueError, 'multiple'),
-    (dict(scene='moon'), ModelLoadError, 'moon'),
-    (dict(kp=50), ParameterException, 'kp'),
-    (dict(video_path='/tmp/video.avi'), ValueError, '.gif or .mp4'),
-    (dict(imu_angular_velocity_covariance=[1.0] * 8), ValueError, '9 finite numbers'),
-    (dict(imu_frame_id=''), ValueError, 'imu_frame_id'),
-    (dict(imu_orientation_covariance=[1.0, 0.5] + [0.0] * 7), ValueError, 'symmetric'),
+    (dict(mode='fast'), ParameterError, 'mode must be one of'),
+    (dict(lockstep_timeout=0.0), ParameterError, r'lockstep_timeout must be > 0'),
+    (dict(kp=-5.0), ParameterError, out_of_range('kp')),
+    (dict(kp='fifty'), ParameterError, 'kp must be a finite double'),
+    (dict(control_period=0.012), ParameterError, 'multiple'),
+    (dict(command_timeout_periods=0), ParameterError, out_of_range('command_timeout_periods')),
+    (dict(rough_height=0.5), ParameterError, out_of_range('rough_height')),
+    (dict(**{'sensors.gyro_noise': -1.0}), ParameterError, out_of_range('sensors.gyro_noise')),
+    (dict(**{'physics.motor_strength': 0.0}), ParameterError,
+     'physics.motor_strength must be > 0'),
+    (dict(**{'physics.base_mass_delta': -100.0}), ParameterError, 'torso without mass'),
+    (dict(scene='moon'), StartupError, 'moon'),
+    (dict(video_path='/tmp/video.avi'), ParameterError, 'video_path must be'),
+    (dict(video_width=8), ParameterError, out_of_range('video_width')),
+    (dict(video_fps=0.0), ParameterError, 'video_fps must be > 0'),
+    (dict(imu_angular_velocity_covariance=[1.0] * 8), ParameterError,
+     'imu_angular_velocity_covariance must be 9 finite numbers'),
+    (dict(imu_frame_id=''), ParameterError, 'imu_frame_id must not be empty'),
+    (dict(base_frame_id=''), ParameterError, 'base_frame_id must not be empty'),
+    (dict(imu_orientation_covariance=[1.0, 0.5] + [0.0] * 7), ParameterError,
+     'imu_orientation_covariance is not symmetric'),
+    (dict(diagnostics_period=-1.0), ParameterError, out_of_range('diagnostics_period')),
 ])
 def test_bad_parameters_are_refused_with_a_clear_error(ros, params, error, match):
     with pytest.raises(error, match=match):
         ros.bridge(**params)
+
+
+def test_every_parameter_is_declared_read_only_with_its_description_and_range(ros):
+    bridge = ros.bridge(**LOCKSTEP)
+    for param in PARAMETERS.params:
+        desc = bridge.describe_parameter(param.name)
+        assert desc.description == param.description, param.name
+        assert desc.read_only, param.name
+        assert desc.additional_constraints.startswith(param.type_name), param.name
+        if param.constraints():
+            assert param.constraints() in desc.additional_constraints, param.name
+        if param.low is not None and param.element_type is float:
+            (interval,) = desc.floating_point_range
+            assert interval.from_value == param.low, param.name
+        if param.low is not None and param.element_type is int:
+            (interval,) = desc.integer_range
+            assert interval.from_value == param.low, param.name
+    # Every value with a valid range has one: the rest are booleans, the start pose and
+    # the added mass (any sign; the model refuses a torso left without mass).
+    free = {n for n in PARAMETERS.names if not PARAMETERS[n].constraints()}
+    assert free == {'hold_home_until_command', 'torque_speed_envelope',
+                    'physics.base_mass_delta', 'physics.start_x', 'physics.start_y',
+                    'physics.start_yaw'}
+
+
+def test_an_int_is_accepted_for_a_float_parameter(ros):
+    bridge = ros.bridge(kp=20, **LOCKSTEP)
+    assert bridge.config.kp == 20.0 and isinstance(bridge.config.kp, float)
+
+
+def test_read_only_parameters_refuse_a_change_at_run_time(ros):
+    bridge = ros.bridge(**LOCKSTEP)
+    (result,) = bridge.set_parameters([Parameter('kp', value=10.0)])
+    assert not result.successful
+    assert bridge.get_parameter('kp').value == 50.0
+
+
+def test_diagnostics_name_hardware_and_keys(ros):
+    ros.bridge(**LOCKSTEP)
+    ros.spin_until(lambda: ros.received['/diagnostics'])
+    status = latest_status(ros)
+    assert status.name == 'sim_bridge: simulation'
+    assert status.hardware_id == 'mujoco:flat'
+    values = status_values(status)
+    assert values['paused'] == 'false'
+    assert values['rejected_push'] == '0'
+    assert all(re.fullmatch(r'[a-z][a-z0-9_]*', key) for key in values), values
+
+
+def test_a_rejected_push_is_counted_in_diagnostics(ros):
+    bridge = ros.bridge(**LOCKSTEP)
+    push = ros.probe.create_publisher(Vector3, 'sim/push', COMMAND_QOS)
+    ros.spin_until(lambda: push.get_subscription_count() > 0)
+    push.publish(Vector3(x=math.nan, y=0.0, z=0.0))
+    ros.spin_until(lambda: bridge.counts['rejected_push'] == 1)
+    ros.spin_until(lambda: ros.received['/diagnostics']
+                   and status_values(latest_status(ros))['rejected_push'] == '1')
+    assert bridge.core.steps == 0  # a push never steps the simulation

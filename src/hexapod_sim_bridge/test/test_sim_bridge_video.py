@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hexapod_description import model as hexmodel
+from hexapod_description.ros_spin import StartupError
 from hexapod_sim_bridge import video as video_module
 from hexapod_sim_bridge.sim_core import SimConfig, SimCore
 from hexapod_sim_bridge.video import VideoRecorder, VideoUnavailableError
@@ -66,7 +67,8 @@ def test_node_writes_its_video_when_destroyed(offscreen_rendering, ros, tmp_path
     try:
         bridge = ros.bridge(mode='lockstep', lockstep_timeout=0.01, video_path=str(path),
                             video_width=64, video_height=48, video_fps=50.0)
-    except VideoUnavailableError as err:
+    except StartupError as err:  # the node's refusal wraps VideoUnavailableError
+        assert isinstance(err.__cause__, VideoUnavailableError)
         pytest.skip(f'no off-screen rendering here: {err}')
     # Software GL renders a frame per step: seconds each on a loaded 2-core machine, so a
     # deadline that only catches a hang.
@@ -77,3 +79,12 @@ def test_node_writes_its_video_when_destroyed(offscreen_rendering, ros, tmp_path
     from PIL import Image
     with Image.open(path) as gif:
         assert gif.n_frames >= 6
+
+
+def test_node_without_a_renderer_refuses_to_start(ros, tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise AttributeError("'NoneType' object has no attribute 'glGetError'")
+
+    monkeypatch.setattr(video_module.mujoco, 'Renderer', broken)
+    with pytest.raises(StartupError, match='libosmesa6'):
+        ros.bridge(video_path=str(tmp_path / 'x.gif'))
