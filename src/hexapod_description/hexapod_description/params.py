@@ -200,9 +200,11 @@ class Param:
                 from_value=-math.inf if self.low is None else float(self.low),
                 to_value=math.inf if self.high is None else float(self.high))]
         elif self.element_type is int and (self.low is not None or self.high is not None):
-            desc.integer_range = [IntegerRange(
-                from_value=-_INT_MAX if self.low is None else int(math.ceil(self.low)),
-                to_value=_INT_MAX if self.high is None else int(self.high), step=1)]
+            low = -_INT_MAX if self.low is None else (
+                math.floor(self.low) + 1 if self.open_low else math.ceil(self.low))
+            high = _INT_MAX if self.high is None else (
+                math.ceil(self.high) - 1 if self.open_high else math.floor(self.high))
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
         return desc
 
 

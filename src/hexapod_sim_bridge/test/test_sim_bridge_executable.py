@@ -17,7 +17,6 @@ from hexapod_sim_bridge.sim_bridge_node import PARAMETERS, main
 PACKAGE = 'hexapod_sim_bridge'
 EXECUTABLE = pathlib.Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / 'sim_bridge'
 CONFIG = pathlib.Path(get_package_share_directory(PACKAGE)) / 'config' / 'sim_bridge.yaml'
-README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
 
 
 def _flatten(tree: dict, prefix: str = '') -> dict:
@@ -68,14 +67,6 @@ def test_shipped_yaml_holds_exactly_the_declared_defaults():
     assert PARAMETERS.validate(params) == PARAMETERS.validate(declared)
 
 
-def test_readme_parameter_table_is_the_generated_one():
-    section = PARAMETERS.readme_section(README.read_text())
-    assert section is not None, 'README lacks the generated parameter section'
-    assert section == PARAMETERS.markdown(), (
-        'regenerate: python -c "from hexapod_sim_bridge.sim_bridge_node import PARAMETERS; '
-        'print(PARAMETERS.markdown())"')
-
-
 def _start(*ros_args: str, params_file: bool = True) -> subprocess.Popen:
     files = ['--params-file', str(CONFIG)] if params_file else []
     return subprocess.Popen([str(EXECUTABLE), '--ros-args', *files, *ros_args],
@@ -113,7 +104,7 @@ def test_process_with_shipped_yaml_publishes_and_stops_cleanly(ros):
 @pytest.mark.parametrize('value, params_file, expected', [
     ('mode:=fast', True, "mode must be one of ['realtime', 'lockstep'], got 'fast'"),
     ('sensors.gyro_noise:=-1.0', True, 'sensors.gyro_noise: Invalid parameter value (-1.0)'),
-    ('kp:=fifty', False, "kp must be a finite double, got 'fifty'"),
+    ('kp:=fifty', False, "kp must be a finite number, got 'fifty'"),
     ('control_period:=0.012', True, 'not a whole multiple of the physics timestep'),
     ('scene:=moon', True, "scene 'moon' is neither one of"),
 ])

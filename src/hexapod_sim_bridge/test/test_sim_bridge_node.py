@@ -263,7 +263,7 @@ def out_of_range(name: str) -> str:
     (dict(mode='fast'), ParameterError, 'mode must be one of'),
     (dict(lockstep_timeout=0.0), ParameterError, r'lockstep_timeout must be > 0'),
     (dict(kp=-5.0), ParameterError, out_of_range('kp')),
-    (dict(kp='fifty'), ParameterError, 'kp must be a finite double'),
+    (dict(kp='fifty'), ParameterError, 'kp must be a finite number'),
     (dict(control_period=0.012), ParameterError, 'multiple'),
     (dict(command_timeout_periods=0), ParameterError, out_of_range('command_timeout_periods')),
     (dict(rough_height=0.5), ParameterError, out_of_range('rough_height')),
