@@ -1,113 +1,130 @@
-"""ROS 2 node for the EBIMU-9DOFV5: publishes ``imu/data`` and ``diagnostics``.
+"""ROS 2 node for the EBIMU-9DOFV5: publishes ``imu/data`` and ``/diagnostics``.
 
 A thin wrapper over ``EbimuSession``: the session's reader thread parses each line and this
 node publishes it at once (rclpy publishers may be used from any thread), so the serial
-port never blocks the executor; the executor only runs the 1 Hz diagnostics timer.
-Parameters are declared once, read-only, validated at start-up; a bad value stops the node
-with a message that names the parameter.
+port never blocks the executor; the executor only runs the diagnostics timer.
+Parameters come from one table (:data:`PARAMETERS`), declared read-only and validated at
+start-up; a bad value stops the node (exit 2) with a message that names the parameter.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import math
 import sys
 import time
-from typing import Any
+from typing import Any, Sequence
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu
 
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
+from hexapod_description.diagnostics import KIND_EBIMU, DiagnosticsPublisher, Level, \
+    hardware_id
+from hexapod_description.params import COVARIANCE_RULE, Param, ParameterError, ParamTable, \
+    covariance3x3, diagonal3x3
+from hexapod_description.ros_spin import run_node
 from hexapod_imu import protocol
-from hexapod_imu.parser import ImuSample, ParserConfig, ParserConfigError, RemapError
-from hexapod_imu.sensor import (EbimuSession, LinkState, SessionConfig, SessionConfigError,
-                                SessionStatus)
+from hexapod_imu.parser import CONFIG_BOUNDS, AxisRemap, ImuSample, ParserConfig, \
+    ParserConfigError, RemapError
+from hexapod_imu.sensor import STANDARD_BAUDRATES, TIMING_BOUNDS_S, EbimuSession, LinkState, \
+    SessionConfig, SessionConfigError, SessionStatus
 
 NODE_NAME = 'imu_node'
+#: The one diagnostics concern of the node (the status is ``<ns>/imu_node: EBIMU-9DOFV5``).
+DIAGNOSTICS_CONCERN = 'EBIMU-9DOFV5'
 #: REP-145 / sensor_msgs/Imu: element 0 = -1 marks a quantity the sensor does not provide.
 UNKNOWN_COVARIANCE = [-1.0] + [0.0] * 8
-
-
-def _diag(*variances: float) -> list[float]:
-    return [variances[0], 0.0, 0.0, 0.0, variances[1], 0.0, 0.0, 0.0, variances[2]]
-
-
-class ParameterError(ValueError):
-    """A parameter value the node cannot run with."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Param:
-    """One declared parameter: default (which fixes its type) and why it exists."""
-
-    name: str
-    default: Any
-    description: str
-
-
-#: Every parameter of the node, in the order of config/imu.yaml. Covariance defaults are
-#: engineering estimates (see README), to be replaced by a measurement at rest.
-PARAMETERS: tuple[Param, ...] = (
-    Param('port', '/dev/ttyUSB0', 'serial device of the sensor (a udev symlink is best)'),
-    Param('baudrate', 115200, 'serial baud rate; the EBIMU ships at 115200'),
-    Param('frame_id', 'imu_link', 'header.frame_id of imu/data'),
-    Param('fields', list(protocol.DEFAULT_FIELDS),
-          f'output blocks, in wire order, from {[b.name for b in protocol.BLOCKS]}'),
-    Param('axis_remap', ['x', '-y', '-z'],
-          "sensor axis that becomes REP-103 x, y, z, a rotation; quote the entries in YAML "
-          "(a bare y is a boolean there): ['x', '-y', '-z']"),
-    Param('output_period_ms', 20, 'sensor output period, sent as <sorN> (20 = 50 Hz)'),
-    Param('configure_sensor', True, 'send the set-up commands on every connect'),
-    Param('quaternion_tolerance', 0.01, 'largest accepted |norm(q) - 1| before renormalising'),
-    Param('max_gyro_dps', 2000.0, 'gyro values beyond this (deg/s) are dropped as impossible'),
-    Param('max_accel_g', 16.0, 'accel values beyond this (g) are dropped as impossible'),
-    Param('orientation_covariance', _diag(1.0e-4, 1.0e-4, 2.5e-3),
-          'row-major 3x3 covariance of roll, pitch, yaw (rad^2)'),
-    Param('angular_velocity_covariance', _diag(1.0e-6, 1.0e-6, 1.0e-6),
-          'row-major 3x3 covariance of the angular velocity ((rad/s)^2)'),
-    Param('linear_acceleration_covariance', _diag(2.5e-3, 2.5e-3, 2.5e-3),
-          'row-major 3x3 covariance of the linear acceleration ((m/s^2)^2)'),
-    Param('reply_timeout_s', 0.5, 'how long to wait for <ok> after each set-up command'),
-    Param('reconnect_period_s', 0.5, 'time between attempts to reopen a lost port'),
-    Param('silence_timeout_s', 1.0, 'no valid sample for this long: close and reconnect'),
-    Param('stale_after_s', 0.06, 'diagnostics report stale data past this age (3 periods)'),
-    Param('diagnostics_period_s', 1.0, 'diagnostics publishing period'),
-    Param('warn_drop_fraction', 0.05, 'diagnostics warn when more of the lines are dropped'),
-)
-
-
 COVARIANCES = ('orientation_covariance', 'angular_velocity_covariance',
                'linear_acceleration_covariance')
 
 
-def _covariance(name: str, values: list[float]) -> list[float]:
-    """Check a row-major 3x3 covariance: 9 finite values, symmetric, diagonal >= 0."""
-    values = [float(v) for v in values]
-    if len(values) != 9 or not all(math.isfinite(v) for v in values):
-        raise ParameterError(f'{name} must be 9 finite numbers (row-major 3x3), got {values}')
-    for i in range(3):
-        if values[4 * i] < 0.0:
-            raise ParameterError(f'{name}: diagonal element {i} is negative ({values[4 * i]})')
-        for j in range(i + 1, 3):
-            a, b = values[3 * i + j], values[3 * j + i]
-            if abs(a - b) > 1e-12 * max(1.0, abs(a), abs(b)):
-                raise ParameterError(f'{name} is not symmetric: [{i}][{j}]={a} vs [{j}][{i}]={b}')
+def _non_empty(value: str) -> str:
+    """A :attr:`Param.check`: an empty port or frame id cannot name anything."""
+    if not value:
+        raise ValueError('must not be empty')
+    return value
+
+
+def _standard_baudrate(value: int) -> int:
+    """A :attr:`Param.check`: the serial port only opens at a standard rate."""
+    if value not in STANDARD_BAUDRATES:
+        raise ValueError(f'{value} is not a standard baud rate (e.g. 9600, 57600, 115200)')
+    return value
+
+
+def _field_set(values: list[str]) -> list[str]:
+    """A :attr:`Param.check`: each block once, in the sensor's wire order, quaternion first
+    (a field set the sensor cannot stream would shift every value of the line)."""
+    return list(protocol.validate_fields(values))  # ProtocolError is a ValueError
+
+
+def _rotation(values: list[str]) -> list[str]:
+    """A :attr:`Param.check`: a signed axis permutation that is a rotation (no mirror)."""
+    x, y, z = values  # the table checked the length first
+    AxisRemap((x, y, z))  # RemapError (a ValueError) says why not
     return values
 
 
-def _positive(name: str, value: float) -> float:
-    if not math.isfinite(value) or value <= 0.0:
-        raise ParameterError(f'{name} must be a positive number, got {value!r}')
-    return float(value)
+def _ranged(name: str, default: float, description: str,
+            bounds: dict[str, tuple[float, float]], rule: str = '') -> Param:
+    """A Param whose range is the one its settings dataclass enforces (one source)."""
+    low, high = bounds[name]
+    return Param(name, default, description, low=low, high=high, rule=rule)
+
+
+#: Every parameter of the node, in the order of config/imu.yaml. Covariance defaults are
+#: engineering estimates (see README), to be replaced by a measurement at rest.
+PARAMETERS = ParamTable(
+    node=NODE_NAME, package='hexapod_imu', executable='imu_node',
+    summary='EBIMU-9DOFV5 serial IMU node: configures the sensor, publishes imu/data\n'
+            '(sensor_msgs/Imu, REP-103/REP-145) and one status on /diagnostics, reconnects\n'
+            'after an unplug. All parameters are read-only.',
+    params=(
+        Param('port', '/dev/ttyUSB0', 'serial device of the sensor (a udev symlink is best)',
+              check=_non_empty, rule='non-empty'),
+        Param('baudrate', 115200, 'serial baud rate (bit/s); the EBIMU ships at 115200',
+              low=1, check=_standard_baudrate, rule='a standard serial rate'),
+        Param('frame_id', 'imu_link', 'header.frame_id of imu/data', check=_non_empty,
+              rule='non-empty'),
+        Param('fields', list(protocol.DEFAULT_FIELDS), 'output blocks, in wire order',
+              choices=tuple(b.name for b in protocol.BLOCKS), check=_field_set,
+              rule='each at most once, in the order listed, starting with quaternion'),
+        Param('axis_remap', ['x', '-y', '-z'],
+              "sensor axis that becomes REP-103 x, y, z; quote the entries in YAML "
+              "(a bare y is a boolean there): ['x', '-y', '-z']",
+              length=3, check=_rotation,
+              rule='each of x, y, z once with an optional sign, a rotation (determinant +1)'),
+        Param('output_period_ms', 20, 'sensor output period (ms), sent as <sorN> (20 = 50 Hz)',
+              low=protocol.PERIOD_MS_RANGE[0], high=protocol.PERIOD_MS_RANGE[1]),
+        Param('configure_sensor', True, 'send the set-up commands on every connect'),
+        _ranged('quaternion_tolerance', 0.01,
+                'largest accepted |norm(q) - 1| before renormalising', CONFIG_BOUNDS),
+        _ranged('max_gyro_dps', 2000.0,
+                'gyro values beyond this (deg/s) are dropped as impossible', CONFIG_BOUNDS),
+        _ranged('max_accel_g', 16.0, 'accel values beyond this (g) are dropped as impossible',
+                CONFIG_BOUNDS),
+        Param('orientation_covariance', diagonal3x3(1.0e-4, 1.0e-4, 2.5e-3),
+              'covariance of roll, pitch, yaw (rad^2)', length=9, check=covariance3x3,
+              rule=COVARIANCE_RULE),
+        Param('angular_velocity_covariance', diagonal3x3(1.0e-6, 1.0e-6, 1.0e-6),
+              'covariance of the angular velocity ((rad/s)^2)', length=9, check=covariance3x3,
+              rule=COVARIANCE_RULE),
+        Param('linear_acceleration_covariance', diagonal3x3(2.5e-3, 2.5e-3, 2.5e-3),
+              'covariance of the linear acceleration ((m/s^2)^2)', length=9,
+              check=covariance3x3, rule=COVARIANCE_RULE),
+        _ranged('reply_timeout_s', 0.5,
+                'how long to wait for <ok> after each set-up command (s)', TIMING_BOUNDS_S),
+        _ranged('reconnect_period_s', 0.5, 'time between attempts to reopen a lost port (s)',
+                TIMING_BOUNDS_S),
+        _ranged('silence_timeout_s', 1.0, 'no valid sample for this long (s): close and reconnect',
+                TIMING_BOUNDS_S, rule='more than two output periods'),
+        Param('stale_after_s', 0.06, 'diagnostics report stale data past this age (s; 3 periods)',
+              low=0.0, open_low=True),
+        Param('diagnostics_period_s', 1.0, 'diagnostics publishing period (s)', low=0.0,
+              open_low=True),
+        Param('warn_drop_fraction', 0.05, 'diagnostics warn when more of the lines are dropped',
+              low=0.0, high=1.0),
+    ))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,16 +141,16 @@ class NodeSettings:
 
 
 def settings_from_parameters(v: dict[str, Any]) -> NodeSettings:
-    """Check the parameter values; a ``ParameterError`` names the first bad one."""
-    if not isinstance(v['frame_id'], str) or not v['frame_id']:
-        raise ParameterError('frame_id must be a non-empty string')
+    """The node's settings from values the table validated (``PARAMETERS.declare`` or
+    ``.validate``); what only ParserConfig / SessionConfig check across parameters (the
+    silence timeout against the output period) is a ``ParameterError`` naming it."""
     try:
         parser_config = ParserConfig(
             fields=tuple(v['fields']), axis_remap=tuple(v['axis_remap']),
             quaternion_tolerance=v['quaternion_tolerance'],
             max_gyro_dps=v['max_gyro_dps'], max_accel_g=v['max_accel_g'])
     except RemapError as exc:
-        raise ParameterError(f'axis_remap: {exc}') from None
+        raise ParameterError(f'axis_remap {exc}') from None
     except ParserConfigError as exc:
         raise ParameterError(str(exc)) from None
     try:
@@ -144,29 +161,21 @@ def settings_from_parameters(v: dict[str, Any]) -> NodeSettings:
             silence_timeout_s=v['silence_timeout_s'])
     except SessionConfigError as exc:
         raise ParameterError(str(exc)) from None
-    if not 0.0 <= v['warn_drop_fraction'] <= 1.0:
-        raise ParameterError(
-            f'warn_drop_fraction must be in [0, 1], got {v["warn_drop_fraction"]}')
     return NodeSettings(
         parser=parser_config, session=session_config, frame_id=v['frame_id'],
-        covariance={name: _covariance(name, v[name]) for name in COVARIANCES},
-        stale_after_s=_positive('stale_after_s', v['stale_after_s']),
-        diagnostics_period_s=_positive('diagnostics_period_s', v['diagnostics_period_s']),
-        warn_drop_fraction=float(v['warn_drop_fraction']))
+        covariance={name: list(v[name]) for name in COVARIANCES},
+        stale_after_s=v['stale_after_s'], diagnostics_period_s=v['diagnostics_period_s'],
+        warn_drop_fraction=v['warn_drop_fraction'])
 
 
 class ImuNode(Node):
-    """Reads an EBIMU on a serial port and publishes ``imu/data`` and ``diagnostics``."""
+    """Reads an EBIMU on a serial port and publishes ``imu/data`` and ``/diagnostics``."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        for p in PARAMETERS:
-            self.declare_parameter(p.name, p.default, ParameterDescriptor(
-                description=p.description, read_only=True))
-        self.settings = settings_from_parameters(
-            {p.name: self.get_parameter(p.name).value for p in PARAMETERS})
+        self.settings = settings_from_parameters(PARAMETERS.declare(self))
         self._imu_pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
-        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._diagnostics = DiagnosticsPublisher(self)
         self._session = EbimuSession(self.settings.session, self.settings.parser,
                                      self._publish_sample, logger=self.get_logger())
         self._published = 0
@@ -212,6 +221,11 @@ class ImuNode(Node):
 
     # --- executor ----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
+        self._diagnostics.publish([self.diagnostic_status()])
+
+    def diagnostic_status(self) -> Any:
+        """The node's one DiagnosticStatus; counts and rate are over the window since the
+        previous call."""
         status = self._session.status()
         now = time.monotonic()
         window = max(now - self._window_start, 1e-6)
@@ -222,34 +236,29 @@ class ImuNode(Node):
             now, status.lines_ok, dict(status.drops))
         age = None if status.last_sample_time is None else now - status.last_sample_time
         level, message = self._assess(status, ok, drops, age)
-        values = {
+        values: dict[str, Any] = {
             'state': status.state.value,
             'port': status.port,
             'rate_hz': f'{ok / window:.1f}',
-            'samples_published': str(self._published),
+            'samples_published': self._published,
             'last_sample_age_s': 'never' if age is None else f'{age:.3f}',
-            'stale': str(age is None or age > self.settings.stale_after_s).lower(),
-            'dropped_in_window': str(dropped),
-            'connects': str(status.connects),
-            'disconnects': str(status.disconnects),
-            'bytes_read': str(status.bytes_read),
+            'stale': age is None or age > self.settings.stale_after_s,
+            'dropped_in_window': dropped,
+            'connects': status.connects,
+            'disconnects': status.disconnects,
+            'bytes_read': status.bytes_read,
             'last_error': status.last_error,
         }
-        values.update({f'drops_{reason}': str(n) for reason, n in status.drops.items()})
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: EBIMU-9DOFV5', message=message,
-            hardware_id=status.port,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])]
-        self._diag_pub.publish(array)
+        values.update({f'drops_{reason}': n for reason, n in status.drops.items()})
+        return self._diagnostics.status(DIAGNOSTICS_CONCERN, level, message, values,
+                                        hardware_id(KIND_EBIMU, status.port))
 
     def _assess(self, status: SessionStatus, ok: int, drops: dict[str, int],
-                age: float | None) -> tuple[bytes, str]:
+                age: float | None) -> tuple[Level, str]:
         """Level and one-line reason, worst first (``ok``, ``drops``: this window)."""
         if status.state is not LinkState.STREAMING:
             reason = status.last_error or 'connecting'
-            return DiagnosticStatus.ERROR, f'{status.state.value}: {reason}'
+            return Level.ERROR, f'{status.state.value}: {reason}'
         # Both warnings when both apply: noisy lines are what makes the data go stale.
         warnings = []
         if age is None or age > self.settings.stale_after_s:
@@ -260,44 +269,13 @@ class ImuNode(Node):
             worst = max(drops, key=lambda reason: drops[reason])
             warnings.append(f'{dropped} drops against {ok} good lines (most: {worst})')
         if warnings:
-            return DiagnosticStatus.WARN, '; '.join(warnings)
-        return DiagnosticStatus.OK, 'streaming'
+            return Level.WARN, '; '.join(warnings)
+        return Level.OK, 'streaming'
 
 
-def _help_text() -> str:
-    rows = [f'  {p.name:32s} {p.default!r}\n      {p.description}' for p in PARAMETERS]
-    return 'parameters (set with --ros-args -p name:=value or --params-file):\n' + '\n'.join(rows)
-
-
-def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run hexapod_imu imu_node``."""
-    argv = sys.argv if args is None else args
-    try:
-        user_args = remove_ros_args(argv)
-    except rclpy_implementation.RCLInvalidROSArgsError as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(
-            f'invalid --ros-args: {exc}. YAML reads a bare y, n, yes, no, on or off as a '
-            f'boolean: quote such strings, e.g. -p "axis_remap:=[\'y\', \'x\', \'-z\']"')
-        return 2
-    argparse.ArgumentParser(
-        prog=NODE_NAME, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description='EBIMU-9DOFV5 serial IMU node: configures the sensor, publishes imu/data '
-                    '(sensor_msgs/Imu, REP-103/REP-145) and diagnostics, reconnects after an '
-                    'unplug.', epilog=_help_text()).parse_known_args(user_args)  # argv[0] too
-    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
-    try:
-        node = ImuNode()
-    except (ParameterError, InvalidParameterTypeException,
-            InvalidParameterValueException) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid parameter: {exc}')
-        rclpy.try_shutdown()
-        return 2
-    try:
-        spin_until_signal(node, received)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run hexapod_imu imu_node [--ros-args ...]``; ``--help`` exits without ROS."""
+    return run_node(PARAMETERS, ImuNode, args)
 
 
 if __name__ == '__main__':

@@ -115,6 +115,14 @@ class AxisRemap:
         return (out[0], out[1], out[2])
 
 
+#: Valid range of each numeric ParserConfig field (also the node's parameter ranges).
+CONFIG_BOUNDS: dict[str, tuple[float, float]] = {
+    'quaternion_tolerance': (1e-6, 0.5),
+    'max_gyro_dps': (1.0, 1e5),
+    'max_accel_g': (0.5, 1e3),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class ParserConfig:
     """What the line parser expects and how strictly it checks it."""
@@ -137,8 +145,7 @@ class ParserConfig:
             raise ParserConfigError(f'fields: {exc}') from None
         AxisRemap(self.axis_remap)  # raises RemapError with the reason
         object.__setattr__(self, 'axis_remap', tuple(self.axis_remap))
-        for name, lo, hi in (('quaternion_tolerance', 1e-6, 0.5),
-                             ('max_gyro_dps', 1.0, 1e5), ('max_accel_g', 0.5, 1e3)):
+        for name, (lo, hi) in CONFIG_BOUNDS.items():
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not lo <= value <= hi:
                 raise ParserConfigError(f'{name} must be a number in [{lo}, {hi}], got {value!r}')

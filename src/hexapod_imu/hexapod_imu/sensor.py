@@ -50,6 +50,17 @@ class Logger(Protocol):
     def debug(self, message: str) -> Any: ...
 
 
+#: Valid range (s) of each SessionConfig time (also the node's parameter ranges).
+TIMING_BOUNDS_S: dict[str, tuple[float, float]] = {
+    'reply_timeout_s': (0.01, 10.0),
+    'reconnect_period_s': (0.01, 60.0),
+    'silence_timeout_s': (0.05, 60.0),
+    'read_timeout_s': (0.001, 1.0),
+}
+#: Baud rates the serial port accepts (pyserial's standard list).
+STANDARD_BAUDRATES: tuple[int, ...] = tuple(serial.Serial.BAUDRATES)
+
+
 @dataclasses.dataclass(frozen=True)
 class SessionConfig:
     """Port and timing of the session (times in seconds)."""
@@ -66,14 +77,13 @@ class SessionConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
             raise SessionConfigError('port must be a non-empty device path')
-        if not isinstance(self.baudrate, int) or self.baudrate not in serial.Serial.BAUDRATES:
+        if not isinstance(self.baudrate, int) or self.baudrate not in STANDARD_BAUDRATES:
             raise SessionConfigError(f'baudrate {self.baudrate!r} is not a standard baud rate')
         try:
             protocol.period_command(self.output_period_ms)
         except protocol.ProtocolError as exc:
             raise SessionConfigError(f'output_period_ms: {exc}') from None
-        for name, lo, hi in (('reply_timeout_s', 0.01, 10.0), ('reconnect_period_s', 0.01, 60.0),
-                             ('silence_timeout_s', 0.05, 60.0), ('read_timeout_s', 0.001, 1.0)):
+        for name, (lo, hi) in TIMING_BOUNDS_S.items():
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or not lo <= value <= hi:

@@ -39,7 +39,7 @@ def start_node(tmp_path: pathlib.Path) -> Iterator[Callable[..., NodeProcess]]:
 
 @pytest.fixture
 def listener() -> Iterator[Listener]:
-    """A ROS context of the test's own subscribed to imu/data and diagnostics."""
+    """A ROS context of the test's own subscribed to imu/data and /diagnostics."""
     lis = Listener()
     yield lis
     lis.close()

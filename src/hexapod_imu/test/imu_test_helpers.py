@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 import pytest
 
+from hexapod_description.diagnostics import values_of
 from hexapod_imu.parser import AxisRemap, RemapError
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -94,9 +95,13 @@ class NodeProcess:
 
 
 class Listener:
-    """Subscriptions to imu/data and diagnostics, spun on a thread of the test process."""
+    """Subscriptions to imu/data and /diagnostics, spun on a thread of the test process.
 
-    def __init__(self) -> None:
+    /diagnostics is shared by every node on the domain: only statuses named
+    ``<prefix>: ...`` (the node under test, in the root namespace) are kept.
+    """
+
+    def __init__(self, prefix: str = 'imu_node') -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
@@ -109,8 +114,9 @@ class Listener:
         self.lock = threading.Lock()
         self.imu: list = []
         self.diagnostics: list = []
+        self._status_start = f'{prefix}: '
         self.node.create_subscription(Imu, 'imu/data', self._on_imu, qos_profile_sensor_data)
-        self.node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -129,7 +135,8 @@ class Listener:
 
     def _on_diag(self, msg) -> None:
         with self.lock:
-            self.diagnostics.extend((time.monotonic(), s) for s in msg.status)
+            self.diagnostics.extend((time.monotonic(), s) for s in msg.status
+                                    if s.name.startswith(self._status_start))
 
     def imu_since(self, t: float) -> list:
         with self.lock:
@@ -147,7 +154,7 @@ class Listener:
 
 
 def diag_values(status) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
+    return values_of(status)
 
 
 def quat_matrix(q) -> np.ndarray:

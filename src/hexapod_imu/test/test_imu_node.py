@@ -2,11 +2,13 @@
 
 The emulator writes the ground truth of every line it sends into ``history`` (REP-103); a
 received message is matched to the line it came from by orientation, then its rates and
-acceleration must be that line's, within the sensor's printed precision.
+acceleration must be that line's, within the sensor's printed precision. The parameter
+table, its descriptors and the status naming are also checked in-process.
 """
 
 from __future__ import annotations
 
+import pathlib
 import subprocess
 import time
 
@@ -16,9 +18,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from imu_test_helpers import (best_match, diag_values, installed, installed_config,
                               quat_angle, wait_for)
 
+from hexapod_description.diagnostics import hardware_kind
+from hexapod_description.params import ParameterError
 from hexapod_imu import protocol
 from hexapod_imu.emulator import EbimuEmulator, Faults
-from hexapod_imu.imu_node import PARAMETERS, ParameterError, settings_from_parameters
+from hexapod_imu.imu_node import DIAGNOSTICS_CONCERN, PARAMETERS, ImuNode, \
+    settings_from_parameters
 from hexapod_imu.parser import DropReason
 from hexapod_imu.sensor import LinkState
 
@@ -94,6 +99,10 @@ def test_node_publishes_rep103_at_the_sensor_rate(emulator, start_node, listener
     status, values = latest_diag(listener, resumed, is_ok)
     assert values['state'] == 'streaming'
     assert float(values['rate_hz']) > 0.0 and values['stale'] == 'false'
+    # On /diagnostics, one status named after the node, the hardware kind then the port.
+    assert status.name == f'imu_node: {DIAGNOSTICS_CONCERN}'
+    assert status.hardware_id == f'ebimu:{emulator.path}' and values['port'] == emulator.path
+    assert set(values) == DIAGNOSTIC_KEYS
     assert node.alive()
 
 
@@ -196,57 +205,184 @@ def test_emulator_and_node_executables_work_together(tmp_path, start_node, liste
 def test_help_exits_without_starting_ros():
     done = subprocess.run([str(installed('imu_node')), '--help'], capture_output=True,
                           text=True, timeout=60)
-    assert done.returncode == 0
-    for p in PARAMETERS:
-        assert p.name in done.stdout
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith('usage: ros2 run hexapod_imu imu_node')
+    for name in PARAMETERS.names:
+        assert f'  {name} (' in done.stdout
+    assert 'exit status: 0' in done.stdout
 
 
 @pytest.mark.parametrize('param, value, words', [
     ('axis_remap', "['x', 'y', '-z']", 'reflection'),
     ('axis_remap', '[x, y, -z]', 'quote such strings'),
-    ('baudrate', 'fast', 'baudrate'),
+    ('baudrate', 'fast', 'baudrate must be a integer'),
+    # Out of the descriptor's range: ROS itself refuses the declaration, in its words.
+    ('output_period_ms', '0', 'output_period_ms'),
+    ('warn_drop_fraction', '1.5', 'warn_drop_fraction'),
+    ('silence_timeout_s', '0.04', 'silence_timeout_s'),
+    ('fields', '[quaternion, compass]', 'fields must be one of'),
+    ('orientation_covariance', '[1.0, 2.0]', 'orientation_covariance must have 9 elements'),
 ])
 def test_bad_parameters_stop_the_node_with_a_reason(param, value, words):
     done = subprocess.run([str(installed('imu_node')), '--ros-args', '-p', f'{param}:={value}'],
                           capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2  # EXIT_REFUSED
+    output = done.stdout + done.stderr
+    assert words in output
+    if 'quote such strings' not in output:  # past the argument check: a refusal to start
+        assert f'refusing to start: {param}' in output
+
+
+def test_readme_parameter_table_is_the_generated_one():
+    readme = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    assert PARAMETERS.readme_section(readme) == PARAMETERS.markdown()
+
+
+def test_unexpected_arguments_are_refused():
+    done = subprocess.run([str(installed('imu_node')), '--port', '/dev/ttyUSB1'],
+                          capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
-    assert words in done.stdout + done.stderr
+    assert 'unexpected arguments' in done.stdout + done.stderr
 
 
 def test_shipped_config_declares_exactly_the_node_defaults():
     config = yaml.safe_load(installed_config().read_text())
     params = config['/**']['ros__parameters']
-    assert list(params) == [p.name for p in PARAMETERS]
-    for p in PARAMETERS:
+    assert tuple(params) == PARAMETERS.names
+    for p in PARAMETERS.params:
         assert params[p.name] == pytest.approx(p.default) if isinstance(p.default, float) \
             else params[p.name] == p.default, p.name
+    assert PARAMETERS.validate(params) == PARAMETERS.validate(PARAMETERS.defaults())
 
 
-DEFAULTS = {p.name: p.default for p in PARAMETERS}
+DEFAULTS = PARAMETERS.defaults()
+#: Every key of the node's status (drops_<reason> for each drop reason).
+DIAGNOSTIC_KEYS = {'state', 'port', 'rate_hz', 'samples_published', 'last_sample_age_s',
+                   'stale', 'dropped_in_window', 'connects', 'disconnects', 'bytes_read',
+                   'last_error'} | {f'drops_{r.value}' for r in DropReason}
+
+
+def settings(**overrides):
+    """The node's settings as start-up makes them: the table's check, then the deeper one."""
+    return settings_from_parameters(PARAMETERS.validate(PARAMETERS.defaults(**overrides)))
 
 
 def test_default_parameters_are_valid():
-    settings = settings_from_parameters(DEFAULTS)
-    assert settings.parser.fields == protocol.DEFAULT_FIELDS
-    assert settings.session.output_period_ms == 20 and settings.frame_id == 'imu_link'
+    s = settings()
+    assert s.parser.fields == protocol.DEFAULT_FIELDS
+    assert s.session.output_period_ms == 20 and s.frame_id == 'imu_link'
+    assert s.session.baudrate == 115200 and s.parser.axis_remap == ('x', '-y', '-z')
 
 
 @pytest.mark.parametrize('param, value, words', [
-    ('fields', ['gyro', 'quaternion'], 'fields: '),
-    ('axis_remap', ['x', 'y', 'y'], 'axis_remap: '),
-    ('orientation_covariance', [1.0, 2.0], 'orientation_covariance must be 9'),
+    ('fields', ['gyro', 'quaternion'], 'fields .*start with quaternion'),
+    ('fields', ['quaternion', 'accel', 'gyro'], "fields .*wire order"),
+    ('fields', ['quaternion', 'compass'], 'fields must be one of'),
+    ('axis_remap', ['x', 'y', 'y'], 'axis_remap axis remap .* each of x, y, z once'),
+    ('axis_remap', ['x', 'y'], 'axis_remap must have 3 elements'),
+    ('orientation_covariance', [1.0, 2.0], 'orientation_covariance must have 9'),
     ('angular_velocity_covariance', [1.0, 1.0, 0, 0, 1.0, 0, 0, 0, 1.0], 'not symmetric'),
     ('linear_acceleration_covariance', [-1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], 'negative'),
-    ('output_period_ms', 0, 'output_period_ms: '),
-    ('baudrate', 12345, 'baudrate'),
-    ('port', '', 'port'),
-    ('frame_id', '', 'frame_id'),
+    ('output_period_ms', 0, 'output_period_ms must be in'),
+    ('output_period_ms', 1001, 'output_period_ms must be in'),
+    ('baudrate', 12345, 'baudrate 12345 is not a standard baud rate'),
+    ('baudrate', 0, 'baudrate must be >= 1'),
+    ('port', '', 'port must not be empty'),
+    ('frame_id', '', 'frame_id must not be empty'),
     ('quaternion_tolerance', 0.9, 'quaternion_tolerance'),
+    ('max_gyro_dps', 0.5, 'max_gyro_dps'),
+    ('max_accel_g', 2000.0, 'max_accel_g'),
+    ('reply_timeout_s', 0.0, 'reply_timeout_s'),
+    ('reconnect_period_s', 61.0, 'reconnect_period_s'),
+    ('stale_after_s', 0.0, 'stale_after_s must be > 0'),
     ('stale_after_s', -1.0, 'stale_after_s'),
-    ('diagnostics_period_s', float('inf'), 'diagnostics_period_s'),
+    ('diagnostics_period_s', float('inf'), 'diagnostics_period_s must be a finite'),
     ('warn_drop_fraction', 1.5, 'warn_drop_fraction'),
     ('silence_timeout_s', 0.01, 'silence_timeout_s'),
+    ('configure_sensor', 1, 'configure_sensor must be a bool'),
 ])
 def test_each_bad_parameter_is_named(param, value, words):
     with pytest.raises(ParameterError, match=words):
-        settings_from_parameters({**DEFAULTS, param: value})
+        settings(**{param: value})
+
+
+def test_settings_check_across_parameters_is_a_parameter_error():
+    """In range one by one, but a 1 s silence timeout is two 500 ms output periods."""
+    with pytest.raises(ParameterError, match='silence_timeout_s .* two output periods'):
+        settings(output_period_ms=500, silence_timeout_s=1.0)
+    assert settings(output_period_ms=500, silence_timeout_s=1.5).session.silence_timeout_s == 1.5
+
+
+def test_ints_are_accepted_for_floats():
+    """``-p max_accel_g:=8`` gives an int; the table makes it the float it declares."""
+    s = settings(max_accel_g=8, orientation_covariance=[1, 0, 0, 0, 1, 0, 0, 0, 1])
+    assert s.parser.max_accel_g == 8.0 and isinstance(s.parser.max_accel_g, float)
+    assert all(isinstance(v, float) for v in s.covariance['orientation_covariance'])
+
+
+@pytest.fixture
+def declared(tmp_path):
+    """An ImuNode in a context of its own, in a namespace, on a port that does not exist
+    (the session keeps reconnecting, which is all these checks need)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    port = str(tmp_path / 'absent')
+    node = ImuNode(context=ctx, namespace='/robot_a', use_global_arguments=False,
+                   parameter_overrides=[Parameter('port', value=port)])
+    try:
+        yield node, port
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+
+
+def test_every_parameter_is_described_with_its_range(declared):
+    from rclpy.parameter import Parameter
+
+    node, _ = declared
+    descriptors = node.describe_parameters(list(PARAMETERS.names))
+    for p, desc in zip(PARAMETERS.params, descriptors):
+        assert desc.name == p.name
+        assert desc.description == p.description and desc.description
+        assert desc.read_only, p.name
+        assert desc.additional_constraints.startswith(p.type_name), p.name
+        if p.element_type is not bool:  # every other one has a range, choices or a check
+            assert p.constraints(), f'{p.name} has no valid range'
+            assert p.constraints() in desc.additional_constraints, p.name
+    ranges = {d.name: d for d in descriptors}
+    period = ranges['output_period_ms'].integer_range[0]
+    assert (period.from_value, period.to_value) == (1, 1000)
+    baud = ranges['baudrate'].integer_range[0]
+    assert baud.from_value == 1
+    fraction = ranges['warn_drop_fraction'].floating_point_range[0]
+    assert (fraction.from_value, fraction.to_value) == (0.0, 1.0)
+    assert ranges['stale_after_s'].floating_point_range[0].from_value == 0.0
+    silence = ranges['silence_timeout_s'].floating_point_range[0]
+    assert (silence.from_value, silence.to_value) == (0.05, 60.0)
+    for name in ('fields', 'axis_remap'):
+        assert node.get_parameter(name).type_ == Parameter.Type.STRING_ARRAY
+    assert ranges['axis_remap'].additional_constraints.startswith('string[]; 3 elements')
+
+
+def test_parameters_are_read_only_at_run_time(declared):
+    from rclpy.parameter import Parameter
+
+    node, _ = declared
+    for name, value in (('stale_after_s', 0.1), ('port', '/dev/ttyUSB1')):
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and 'read-only' in result.reason, name
+    assert node.get_parameter('stale_after_s').value == 0.06
+
+
+def test_status_is_named_after_the_namespaced_node(declared):
+    node, port = declared
+    status = node.diagnostic_status()
+    assert status.name == f'robot_a/imu_node: {DIAGNOSTICS_CONCERN}'
+    assert status.hardware_id == f'ebimu:{port}' and hardware_kind(status.hardware_id) == 'ebimu'
+    values = diag_values(status)
+    assert set(values) == DIAGNOSTIC_KEYS
+    assert values['stale'] == 'true' and values['samples_published'] == '0'
+    assert status.level == DiagnosticStatus.ERROR  # never connected
