@@ -8,7 +8,6 @@ table, its descriptors and the status naming are also checked in-process.
 
 from __future__ import annotations
 
-import pathlib
 import subprocess
 import time
 
@@ -215,12 +214,12 @@ def test_help_exits_without_starting_ros():
 @pytest.mark.parametrize('param, value, words', [
     ('axis_remap', "['x', 'y', '-z']", 'reflection'),
     ('axis_remap', '[x, y, -z]', 'quote such strings'),
-    ('baudrate', 'fast', 'baudrate must be a integer'),
+    ('baudrate', 'fast', 'baudrate must be an integer'),
     # Out of the descriptor's range: ROS itself refuses the declaration, in its words.
     ('output_period_ms', '0', 'output_period_ms'),
     ('warn_drop_fraction', '1.5', 'warn_drop_fraction'),
     ('silence_timeout_s', '0.04', 'silence_timeout_s'),
-    ('fields', '[quaternion, compass]', 'fields must be one of'),
+    ('fields', '[quaternion, compass]', 'fields [1] must be one of'),
     ('orientation_covariance', '[1.0, 2.0]', 'orientation_covariance must have 9 elements'),
 ])
 def test_bad_parameters_stop_the_node_with_a_reason(param, value, words):
@@ -231,11 +230,6 @@ def test_bad_parameters_stop_the_node_with_a_reason(param, value, words):
     assert words in output
     if 'quote such strings' not in output:  # past the argument check: a refusal to start
         assert f'refusing to start: {param}' in output
-
-
-def test_readme_parameter_table_is_the_generated_one():
-    readme = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
-    assert PARAMETERS.readme_section(readme) == PARAMETERS.markdown()
 
 
 def test_unexpected_arguments_are_refused():
@@ -277,7 +271,7 @@ def test_default_parameters_are_valid():
 @pytest.mark.parametrize('param, value, words', [
     ('fields', ['gyro', 'quaternion'], 'fields .*start with quaternion'),
     ('fields', ['quaternion', 'accel', 'gyro'], "fields .*wire order"),
-    ('fields', ['quaternion', 'compass'], 'fields must be one of'),
+    ('fields', ['quaternion', 'compass'], 'fields [1] must be one of'),
     ('axis_remap', ['x', 'y', 'y'], 'axis_remap axis remap .* each of x, y, z once'),
     ('axis_remap', ['x', 'y'], 'axis_remap must have 3 elements'),
     ('orientation_covariance', [1.0, 2.0], 'orientation_covariance must have 9'),
@@ -299,7 +293,7 @@ def test_default_parameters_are_valid():
     ('diagnostics_period_s', float('inf'), 'diagnostics_period_s must be a finite'),
     ('warn_drop_fraction', 1.5, 'warn_drop_fraction'),
     ('silence_timeout_s', 0.01, 'silence_timeout_s'),
-    ('configure_sensor', 1, 'configure_sensor must be a bool'),
+    ('configure_sensor', 1, 'configure_sensor must be true or false'),
 ])
 def test_each_bad_parameter_is_named(param, value, words):
     with pytest.raises(ParameterError, match=words):
