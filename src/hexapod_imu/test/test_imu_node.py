@@ -271,7 +271,7 @@ def test_default_parameters_are_valid():
 @pytest.mark.parametrize('param, value, words', [
     ('fields', ['gyro', 'quaternion'], 'fields .*start with quaternion'),
     ('fields', ['quaternion', 'accel', 'gyro'], "fields .*wire order"),
-    ('fields', ['quaternion', 'compass'], 'fields [1] must be one of'),
+    ('fields', ['quaternion', 'compass'], r'fields \[1\] must be one of'),
     ('axis_remap', ['x', 'y', 'y'], 'axis_remap axis remap .* each of x, y, z once'),
     ('axis_remap', ['x', 'y'], 'axis_remap must have 3 elements'),
     ('orientation_covariance', [1.0, 2.0], 'orientation_covariance must have 9'),
