@@ -14,14 +14,16 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>dynamixel_sdk</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- the tests read /diagnostics and set parameters; at run time the node reaches
+       both through hexapod_description (params, diagnostics) -->
+  <test_depend>diagnostic_msgs</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

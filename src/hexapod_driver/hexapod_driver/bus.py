@@ -36,6 +36,10 @@ from .units import ServoModel
 LOG = logging.getLogger('hexapod_driver.bus')
 #: Exceptions that mean the serial device itself is gone (unplugged, pty closed).
 _PORT_EXCEPTIONS = (serial.SerialException, OSError, termios.error)
+#: Bus rates (bit/s) an X-series servo can hold in Baud Rate (8) and dynamixel-sdk's
+#: ``PortHandler.setBaudRate`` opens: it refuses 4.5 Mbit/s (not in its ``getCFlagBaud``).
+SUPPORTED_BAUD_RATES: tuple[int, ...] = tuple(
+    sorted(rate for rate in p.BAUD_RATE_VALUES.values() if rate != 4_500_000))
 
 
 class BusError(Exception):

@@ -3,7 +3,8 @@
 :class:`DriverCore` owns a :class:`~hexapod_driver.bus.DxlBus`, the joint map and the
 servo model. The node calls :meth:`DriverCore.cycle` at the control rate from its I/O
 thread and hands it the commands it receives; tests drive it directly with an
-emulator and a fake clock. Safety states follow docs/design.md §7:
+emulator and a fake clock. Safety states (the stack's one
+:class:`~hexapod_description.safety.SafetyState`) follow docs/design.md §7:
 
 * ``standby``: torque off, no fault (after configure, after a reboot).
 * ``active``: torque on; the latest command is applied every cycle. Until the first
@@ -29,6 +30,7 @@ import numpy as np
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.joint_command import (CommandError, parse_effort_command,
                                                parse_position_command)
+from hexapod_description.safety import SafetyState
 
 from . import protocol as p
 from .bus import BusError, CommError, DxlBus, PortLostError, ServoConfig, ServoError
@@ -36,12 +38,6 @@ from .joint_map import JointMap
 from .units import ServoModel
 
 LOG = logging.getLogger('hexapod_driver.core')
-
-
-class SafetyState(str, enum.Enum):
-    STANDBY = 'standby'
-    ACTIVE = 'active'
-    SAFE = 'safe'
 
 
 class ControlMode(str, enum.Enum):

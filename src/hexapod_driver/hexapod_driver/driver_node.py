@@ -7,73 +7,119 @@ ErrorProcessing to unconfigured (``configure`` + ``activate`` reconnect). The se
 I/O runs on its own thread, never on the executor. With ``autostart`` (default) the
 node configures and activates itself, so it runs without a lifecycle manager.
 
-Topics (relative): publishes ``joint_states`` (sensor data QoS) and ``diagnostics``
-(1 Hz); subscribes ``joint_effort_cmd`` (torque mode) or ``joint_position_cmd``
-(position modes), reliable depth 1. Services: ``~/torque`` (std_srvs/SetBool) and
-``~/reboot`` (std_srvs/Trigger).
+Topics (relative): publishes ``joint_states`` (sensor data QoS); subscribes
+``joint_effort_cmd`` (torque mode) or ``joint_position_cmd`` (position modes), reliable
+depth 1. Diagnostics on the absolute ``/diagnostics``. Services: ``~/torque``
+(std_srvs/SetBool) and ``~/reboot`` (std_srvs/Trigger).
+
+Parameters (:data:`PARAMETERS`) are read at configure: they may be set while the node is
+unconfigured, and a set is refused once it is configured (``autostart`` excepted).
 """
 
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
-import sys
 import threading
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hexapod_description.constants import JOINT_NAMES
-from hexapod_description.ros_spin import init_without_signal_handlers, spin_until_signal
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from hexapod_description.diagnostics import KIND_DYNAMIXEL, DiagnosticsPublisher, Level, \
+    hardware_id
+from hexapod_description.params import Param, ParameterError, ParamTable
+from hexapod_description.ros_spin import run_node
+from hexapod_description.safety import SafetyState
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.subscription import Subscription
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from .bus import BusError, DxlBus, usb_latency_timer_ms
-from .driver_core import (CommandError, DriverCore, DriverSettings, SafetyState,
-                          SettingsError)
+from .bus import SUPPORTED_BAUD_RATES, BusError, DxlBus, usb_latency_timer_ms
+from .driver_core import CommandError, ControlMode, DriverCore, DriverSettings, SettingsError
 from .joint_map import JointMapError, default_joint_map_path, load_joint_map
 from .units import UnitsError, get_model, load_models
 
-#: name -> (default, description). Types come from the defaults.
-PARAMETERS: dict[str, tuple[Any, str]] = {
-    'port': ('/dev/ttyUSB0', 'serial device of the U2D2 (a /dev/serial/by-id link is best)'),
-    'baud_rate': (1_000_000, 'bus baud rate (bit/s); the servos must hold the same'),
-    'servo_model': ('XM430-W350', 'servo model name (units.py table)'),
-    'servo_models_file': ('', 'YAML with more servo models ("" = built-in table)'),
-    'joint_map_file': ('', 'joint map YAML ("" = share/hexapod_driver/config/joint_map.yaml)'),
-    'control_mode': ('torque', 'torque (current mode), position or current_position'),
-    'rate_hz': (50.0, 'control rate of the I/O thread (Hz)'),
-    'latency_timer_ms': (1.0, 'USB latency timer assumed for reply timeouts (ms)'),
-    'fast_sync_read': (True, 'use Fast Sync Read (falls back to Sync Read on failure)'),
-    'command_timeout_periods': (3, 'control periods without a command before safe'),
-    'bus_error_window': (5, 'consecutive failed reads tolerated before safe'),
-    'damping_kd': (0.5, 'damping gain in safe (N m s/rad)'),
-    'damping_duration_s': (0.5, 'damping time in safe before torque off (s)'),
-    'bus_watchdog_ms': (100, 'servo-side Bus Watchdog (ms, multiple of 20; 0 = off)'),
-    'shutdown_bits': (52, 'Shutdown (63) bits: 0x20 overload, 0x10 shock, 0x04 heat, ...'),
-    'health_period_s': (1.0, 'period of the voltage / temperature / error poll (s)'),
-    'reboot_settle_s': (0.5, 'wait after a reboot before the servos are pinged (s)'),
-    'diagnostics_period_s': (1.0, 'period of the diagnostics message (s)'),
-    'autostart': (True, 'configure and activate at start (no lifecycle manager needed)'),
-}
 
-
-def typed_value(name: str, value: Any) -> Any:
-    """``value`` as the type of the parameter's default; :class:`SettingsError` if not."""
-    expected = type(PARAMETERS[name][0])
-    if expected is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
-        raise SettingsError(f'{name} must be {expected.__name__}, got {value!r}')
+def _not_empty(value: str) -> str:
+    """A :attr:`Param.check`: a device or model name cannot be blank."""
+    if not value.strip():
+        raise ValueError('must not be empty')
     return value
+
+
+def _watchdog_steps(value: int) -> int:
+    """A :attr:`Param.check`: the servo counts its Bus Watchdog (98) in 20 ms units."""
+    if value % 20:
+        raise ValueError(f'must be a multiple of 20 ms (0 = off), got {value}')
+    return value
+
+
+def _setting(name: str, default: Any, description: str, **valid: Any) -> Param:
+    """A driver parameter: settable while unconfigured, read at configure."""
+    return Param(name, default, description, read_only=False, **valid)
+
+
+#: Every parameter of the node, in the order of config/driver.yaml. The ranges are what a
+#: value can mean; DriverSettings.validate() adds the driver's own limits (rate_hz >= 1,
+#: bus_watchdog_ms <= 2540, shutdown_bits only the Shutdown bits, ...).
+PARAMETERS = ParamTable(
+    node='driver_node', package='hexapod_driver', executable='driver_node',
+    summary='Dynamixel X-series bus driver (lifecycle node): joint_states out, joint_effort_cmd\n'
+            '(torque mode) or joint_position_cmd (position modes) in, services ~/torque and\n'
+            '~/reboot, statuses on /diagnostics. Parameters are read at configure: settable\n'
+            'while unconfigured, refused once configured (autostart excepted). Config:\n'
+            'share/hexapod_driver/config/driver.yaml, joint_map.yaml.',
+    params=(
+        _setting('port', '/dev/ttyUSB0',
+                 'serial device of the U2D2 (a /dev/serial/by-id link is best)',
+                 check=_not_empty, rule='not empty'),
+        _setting('baud_rate', 1_000_000, 'bus baud rate (bit/s); the servos must hold the same',
+                 choices=SUPPORTED_BAUD_RATES),
+        _setting('servo_model', 'XM430-W350', 'servo model name (units.py table)',
+                 check=_not_empty, rule='not empty'),
+        _setting('servo_models_file', '', 'YAML with more servo models ("" = built-in table)'),
+        _setting('joint_map_file', '',
+                 'joint map YAML ("" = share/hexapod_driver/config/joint_map.yaml)'),
+        _setting('control_mode', 'torque', 'torque (current mode), position or current_position',
+                 choices=tuple(m.value for m in ControlMode)),
+        _setting('rate_hz', 50.0, 'control rate of the I/O thread (Hz)',
+                 low=0.0, open_low=True, high=1000.0),
+        _setting('latency_timer_ms', 1.0, 'USB latency timer assumed for reply timeouts (ms)',
+                 low=0.0, open_low=True, high=255.0),
+        _setting('fast_sync_read', True,
+                 'use Fast Sync Read (falls back to Sync Read on failure)'),
+        _setting('command_timeout_periods', 3, 'control periods without a command before safe',
+                 low=1),
+        _setting('bus_error_window', 5, 'consecutive failed reads tolerated before safe',
+                 low=1),
+        _setting('damping_kd', 0.5, 'damping gain in safe (N m s/rad)', low=0.0),
+        _setting('damping_duration_s', 0.5, 'damping time in safe before torque off (s)',
+                 low=0.0),
+        _setting('bus_watchdog_ms', 100, 'servo-side Bus Watchdog (ms; 0 = off)', low=0,
+                 check=_watchdog_steps, rule='a multiple of 20'),
+        _setting('shutdown_bits', 52,
+                 'Shutdown (63) bits: 0x20 overload, 0x10 shock, 0x04 heat, ...',
+                 low=0, high=255),
+        _setting('health_period_s', 1.0,
+                 'period of the voltage / temperature / error poll (s)',
+                 low=0.0, open_low=True),
+        _setting('reboot_settle_s', 0.5,
+                 'wait after a reboot before the servos are pinged (s)', low=0.0),
+        _setting('diagnostics_period_s', 1.0, 'period of the diagnostics message (s)',
+                 low=0.1, high=10.0),
+        _setting('autostart', True,
+                 'configure and activate at start (no lifecycle manager needed)'),
+    ))
+
+
+def driver_settings(values: Mapping[str, Any]) -> DriverSettings:
+    """The :class:`DriverSettings` of validated parameter values, checked by the driver's
+    own limits (:class:`SettingsError` names the bad one)."""
+    return DriverSettings(**{f.name: values[f.name]
+                             for f in dataclasses.fields(DriverSettings)}).validate()
 
 
 class ControlLoop:
@@ -138,12 +184,6 @@ class DriverNode(LifecycleNode):
 
     def __init__(self, node_name: str = 'driver_node', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        for name, (default, text) in PARAMETERS.items():
-            # dynamic typing so that "-p rate_hz:=50" (an int) reaches our own check and
-            # its clear message instead of an exception in the constructor
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, dynamic_typing=True))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._lock = threading.Lock()  # bus access: I/O thread vs services/transitions
         self._lifecycle = 'unconfigured'
         self._error = ''  # why the node is unconfigured, when it is for a reason
@@ -152,17 +192,18 @@ class DriverNode(LifecycleNode):
         self._command_sub: Subscription | None = None
         self._port = ''
         self._diag_seen: dict[str, int] = {}  # counters at the previous diagnostics
+        values = PARAMETERS.declare(self, on_change=self._on_parameters_change)
+        try:  # the driver's own limits: a bad -p value refuses the start, not configure
+            driver_settings(values)
+        except SettingsError as exc:
+            raise ParameterError(str(exc)) from None
         self._joint_pub = self.create_publisher(JointState, 'joint_states',
                                                 qos_profile_sensor_data)
-        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._diag_pub = DiagnosticsPublisher(self)
         self.create_service(SetBool, '~/torque', self._on_torque)
         self.create_service(Trigger, '~/reboot', self._on_reboot)
-        try:
-            period = min(10.0, max(0.1, self._param('diagnostics_period_s')))
-        except SettingsError as exc:
-            self.get_logger().error(f'{exc}; using 1 s')
-            period = 1.0
-        self._diag_timer = self.create_timer(period, self._publish_diagnostics)
+        self._diag_timer = self.create_timer(values['diagnostics_period_s'],
+                                             self._publish_diagnostics)
         # the I/O thread reports a lost port through this (handled on the executor, so it
         # never races a lifecycle service call)
         self._port_lost_guard = self.create_guard_condition(self._on_port_lost)
@@ -170,50 +211,45 @@ class DriverNode(LifecycleNode):
     # --- parameters -------------------------------------------------------------------
     @property
     def autostart(self) -> bool:
+        return bool(self.get_parameter('autostart').value)
+
+    def _on_parameters_change(self, values: dict[str, Any]) -> str:
+        """Accept a change while unconfigured (configure reads it) if the driver's limits
+        hold; once configured, refuse any change but ``autostart`` (with the reason).
+        Setting a parameter to the value it already has is no change."""
+        changed = [n for n in PARAMETERS.names if n != 'autostart'
+                   and values[n] != self.get_parameter(n).value]
+        if changed and self._lifecycle != 'unconfigured':
+            verb = 'is' if len(changed) == 1 else 'are'
+            return f'{", ".join(changed)} {verb} read at configure; clean up the node first'
         try:
-            return self._param('autostart')
+            driver_settings(values)
         except SettingsError as exc:
-            self.get_logger().error(f'{exc}; not starting')
-            return False
+            return str(exc)
+        return ''
 
-    def _param(self, name: str) -> Any:
-        """The parameter's value in the type of its default (ints accepted for floats)."""
-        return typed_value(name, self.get_parameter(name).value)
-
-    def _on_set_parameters(self, params: list) -> SetParametersResult:
-        for param in params:
-            if param.name not in PARAMETERS:
-                continue
-            try:
-                typed_value(param.name, param.value)
-            except SettingsError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            if self._lifecycle != 'unconfigured' and param.name != 'autostart':
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'{param.name} is read at configure; clean up the node first')
-        return SetParametersResult(successful=True)
-
-    def _build_core(self) -> DriverCore:
-        settings = DriverSettings(**{f.name: self._param(f.name)
-                                     for f in dataclasses.fields(DriverSettings)}).validate()
-        models_file = self._param('servo_models_file')
-        model = get_model(self._param('servo_model'), load_models(models_file or None))
-        joint_map = load_joint_map(self._param('joint_map_file') or default_joint_map_path())
-        latency = self._param('latency_timer_ms')
-        if not 0.0 < latency <= 255.0:
-            raise SettingsError(f'latency_timer_ms = {latency}: must be in (0, 255]')
-        self._port = self._param('port')
-        bus = DxlBus(self._port, joint_map.id_list, model, baud_rate=self._param('baud_rate'),
-                     latency_timer_ms=latency, fast_sync_read=self._param('fast_sync_read'))
+    def _build_core(self, values: Mapping[str, Any]) -> DriverCore:
+        settings = driver_settings(values)
+        models_file = values['servo_models_file']
+        model = get_model(values['servo_model'], load_models(models_file or None))
+        joint_map = load_joint_map(values['joint_map_file'] or default_joint_map_path())
+        self._port = values['port']
+        bus = DxlBus(self._port, joint_map.id_list, model, baud_rate=values['baud_rate'],
+                     latency_timer_ms=values['latency_timer_ms'],
+                     fast_sync_read=values['fast_sync_read'])
         return DriverCore(bus, joint_map, model, settings)
 
     # --- lifecycle --------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        try:
-            core = self._build_core()
-        except (SettingsError, UnitsError, JointMapError, ValueError) as exc:
+        try:  # the values as they stand now: they may have been set since the start
+            values = PARAMETERS.validate({n: self.get_parameter(n).value
+                                          for n in PARAMETERS.names})
+            core = self._build_core(values)
+        except (ParameterError, SettingsError, UnitsError, JointMapError, ValueError) as exc:
             return self._fail(f'invalid configuration: {exc}')
+        period_ns = round(values['diagnostics_period_s'] * 1e9)
+        if self._diag_timer.timer_period_ns != period_ns:
+            self._diag_timer.timer_period_ns = period_ns
         with self._lock:
             try:
                 held = core.connect()
@@ -357,23 +393,19 @@ class DriverNode(LifecycleNode):
 
     # --- diagnostics ------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status = self._diagnostics()
-        self._diag_pub.publish(array)
+        self._diag_pub.publish(self._diagnostics())
 
-    def _diagnostics(self) -> list[DiagnosticStatus]:
-        name = self.get_name()  # 'driver_node: bus', the prefix diagnostic consumers match
-        main = DiagnosticStatus(name=f'{name}: bus', hardware_id=self._port or 'none')
+    def _diagnostics(self) -> list[Any]:
+        """The ``bus`` status, then (once configured) one status per servo."""
+        bus_hardware = hardware_id(KIND_DYNAMIXEL, self._port or 'none')
         values: dict[str, object] = {
             'lifecycle': self._lifecycle, 'port': self._port,
             'control_mode': str(self.get_parameter('control_mode').value)}
         core = self.core
         if core is None or self._lifecycle == 'unconfigured':
-            main.level = DiagnosticStatus.ERROR if self._error else DiagnosticStatus.WARN
-            main.message = self._error or 'unconfigured'
-            main.values = _kv(values)
-            return [main]
+            level = Level.ERROR if self._error else Level.WARN
+            return [self._diag_pub.status('bus', level, self._error or 'unconfigured', values,
+                                          bus_hardware)]
         st = core.status()
         loop = self.loop
         durations = list(loop.durations) if loop is not None else []
@@ -406,99 +438,84 @@ class DriverNode(LifecycleNode):
                 for i, b in sorted(st.hardware_errors.items())) or 'none',
             'usb_latency_timer_ms': usb_latency_timer_ms(self._port) or 'n/a',
         })
-        main.values = _kv(values)
         if st.port_lost:
-            main.level, main.message = DiagnosticStatus.ERROR, f'serial port lost: {st.port_lost}'
+            level, message = Level.ERROR, f'serial port lost: {st.port_lost}'
         elif st.state is SafetyState.SAFE:
-            main.level, main.message = DiagnosticStatus.ERROR, f'safe: {st.reason}'
+            level, message = Level.ERROR, f'safe: {st.reason}'
         elif st.hardware_errors:
-            main.level = DiagnosticStatus.ERROR
-            main.message = f'{st.state.value}: hardware error latched (~/reboot clears it)'
+            level = Level.ERROR
+            message = f'{st.state.value}: hardware error latched (~/reboot clears it)'
         elif st.consecutive_failures or self._recent_errors(st):
-            main.level = DiagnosticStatus.WARN
-            main.message = f'{st.state.value}: bus errors ({st.last_bus_error})'
+            level, message = Level.WARN, f'{st.state.value}: bus errors ({st.last_bus_error})'
         elif st.rejected_commands > self._diag_seen.get('rejected', 0):
-            main.level = DiagnosticStatus.WARN
-            main.message = f'{st.state.value}: rejected commands ({st.last_rejection})'
+            level = Level.WARN
+            message = f'{st.state.value}: rejected commands ({st.last_rejection})'
         else:
             # Plain Sync Read (parameter, old firmware, or given up at run time) is a
             # supported mode, not a fault: said in the message, not raised to WARN forever.
             read = '' if st.fast_sync else ' (plain Sync Read)'
-            main.level, main.message = DiagnosticStatus.OK, f'{st.state.value}: {st.reason}{read}'
+            level, message = Level.OK, f'{st.state.value}: {st.reason}{read}'
         self._diag_seen = {'failed': st.failed_cycles, 'rejected': st.rejected_commands,
                            'fast_failures': st.bus_stats['fast_failures']}
-        return [main] + self._servo_statuses(name, st)
+        bus = self._diag_pub.status('bus', level, message, values, bus_hardware)
+        return [bus] + self._servo_statuses(st)
 
     def _recent_errors(self, st) -> bool:
         """Failed reads or fast-sync fallbacks since the previous diagnostics message."""
         return (st.failed_cycles > self._diag_seen.get('failed', 0)
                 or st.bus_stats['fast_failures'] > self._diag_seen.get('fast_failures', 0))
 
-    def _servo_statuses(self, name: str, st) -> list[DiagnosticStatus]:
+    def _servo_statuses(self, st) -> list[Any]:
+        """One status per joint, named after it, hardware_id ``dynamixel:<port>#<id>``."""
         core = self._core
         out = []
         for joint, dxl_id in zip(core.joints.names, core.joints.id_list):
-            status = DiagnosticStatus(name=f'{name}: {joint}',
-                                      hardware_id=f'dynamixel id {dxl_id}')
             health = st.health.get(dxl_id)
             errors = st.hardware_errors.get(dxl_id)
-            values = {'id': dxl_id}
+            values: dict[str, object] = {'id': dxl_id}
             if health is not None:
                 values.update({'voltage_v': health['voltage'] / 10.0,
                                'temperature_c': health['temperature'],
                                'hardware_error_status': health['hardware_error_status'],
                                'bus_watchdog': health['bus_watchdog']})
             if errors:
-                status.level = DiagnosticStatus.ERROR
-                status.message = 'hardware error: ' + ', '.join(errors)
+                level, message = Level.ERROR, 'hardware error: ' + ', '.join(errors)
             elif health is None:
-                status.level, status.message = DiagnosticStatus.WARN, 'no health reading yet'
+                level, message = Level.WARN, 'no health reading yet'
             else:
-                status.level, status.message = DiagnosticStatus.OK, 'ok'
-            status.values = _kv(values)
-            out.append(status)
+                level, message = Level.OK, 'ok'
+            out.append(self._diag_pub.status(
+                joint, level, message, values,
+                hardware_id(KIND_DYNAMIXEL, f'{self._port}#{dxl_id}')))
         return out
 
-
-def _kv(values: dict[str, Any]) -> list[KeyValue]:
-    return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-
-
-def _usage() -> argparse.ArgumentParser:
-    lines = [f'  {name} (default {default!r}): {text}'
-             for name, (default, text) in PARAMETERS.items()]
-    return argparse.ArgumentParser(
-        prog='ros2 run hexapod_driver driver_node',
-        usage='ros2 run hexapod_driver driver_node [--ros-args -p NAME:=VALUE ...]',
-        description='Dynamixel X-series bus driver (lifecycle node): joint_states out, '
-                    'joint_effort_cmd / joint_position_cmd in, ~/torque and ~/reboot.',
-        epilog='parameters:\n' + '\n'.join(lines) + '\n\nconfig: share/hexapod_driver/'
-               'config/driver.yaml, joint_map.yaml',
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+    def destroy_node(self) -> None:
+        """Torque off and close the port first: run_node destroys the node on every way
+        out (signal, failure), and the servos must not be left holding torque."""
+        self.release()
+        super().destroy_node()
 
 
-def main(args: Sequence[str] | None = None) -> None:
-    """Entry point of ``ros2 run hexapod_driver driver_node``."""
-    argv = list(sys.argv if args is None else args)
-    _usage().parse_args(remove_ros_args(argv)[1:])  # --help exits here, before ROS
-    received = init_without_signal_handlers(argv)  # Ctrl-C stops between callbacks
-    node = DriverNode()
-    # One executor thread (spin_until_signal's): the callbacks are short (a service waits
-    # at most one I/O cycle for the bus lock), and rclpy's MultiThreadedExecutor re-yields
-    # queued callbacks in a busy loop that holds the GIL (ros2/rclpy#1452), which starved
-    # the I/O thread: 84 % of a core and joint_states at 22 Hz instead of 50
-    # (benchmarks/bench_driver.py). The context stays valid until release() has turned
-    # the torque off and said so.
-    try:
-        if node.autostart:
-            if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
-                node.trigger_activate()
-        spin_until_signal(node, received)
-    finally:
-        node.release()
-        node.destroy_node()
-        rclpy.try_shutdown()
+def start_if_autostart(node: DriverNode) -> None:
+    """With ``autostart``: configure, then activate if that worked. A failed configure
+    (no adapter, a bad joint map) leaves the node unconfigured, alive and saying why."""
+    if node.autostart and node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+        node.trigger_activate()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run hexapod_driver driver_node [--ros-args ...]``; the exit status (0 / 1 / 2,
+    ``--help``) comes from :func:`~hexapod_description.ros_spin.run_node`.
+
+    One executor thread (run_node's): the callbacks are short (a service waits at most one
+    I/O cycle for the bus lock), and rclpy's MultiThreadedExecutor re-yields queued
+    callbacks in a busy loop that holds the GIL (ros2/rclpy#1452), which starved the I/O
+    thread: 84 % of a core and joint_states at 22 Hz instead of 50
+    (benchmarks/bench_driver.py). The context stays valid until destroy_node() has turned
+    the torque off and said so.
+    """
+    return run_node(PARAMETERS, DriverNode, args, start=start_if_autostart)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

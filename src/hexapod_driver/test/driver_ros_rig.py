@@ -6,7 +6,8 @@ pty to a :class:`~hexapod_driver.emulator.DxlEmulator` in this process; the prob
 reaches it over real DDS. Each rig runs in a namespace of its own (the driver's names
 are relative, so a namespace moves all of them): two test sessions that share a ROS
 domain, e.g. because both exported the same ``ROS_DOMAIN_ID``, cannot talk to each
-other's driver.
+other's driver. Diagnostics are the exception: every node publishes on the absolute
+``/diagnostics``, so the probe keeps only the statuses named ``<namespace>/driver_node: ``.
 """
 
 from __future__ import annotations
@@ -24,9 +25,13 @@ import rclpy
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hexapod_description import diagnostics
 from hexapod_description.constants import JOINT_NAMES
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -66,6 +71,10 @@ class DriverProcess:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
+    def wait_exit(self, timeout: float = 60.0) -> int:
+        """The exit status of a driver that stops by itself (a refused start)."""
+        return self.proc.wait(timeout=timeout)
+
     def log_tail(self, lines: int = 30) -> str:
         self._log.flush()
         return '\n'.join(self.log_path.read_text().splitlines()[-lines:])
@@ -86,6 +95,8 @@ class Probe:
     """A node of the test: subscribes, publishes commands at 50 Hz, calls services."""
 
     def __init__(self, namespace: str, command_topic: str = 'joint_effort_cmd') -> None:
+        #: names of this rig's driver statuses start with this: '<ns>/driver_node: '
+        self.status_prefix = diagnostics.status_prefix(namespace, NODE) + ': '
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('driver_probe', namespace=namespace,
@@ -101,7 +112,8 @@ class Probe:
         node = self.node
         node.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos_profile_sensor_data)
-        node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+        node.create_subscription(DiagnosticArray, diagnostics.DIAGNOSTICS_TOPIC,
+                                 self._on_diag, 10)
         self.publisher = node.create_publisher(
             JointState, command_topic, QoSProfile(depth=1,
                                                   reliability=ReliabilityPolicy.RELIABLE))
@@ -110,6 +122,7 @@ class Probe:
         self.reboot = node.create_client(Trigger, f'{NODE}/reboot')
         self.get_state = node.create_client(GetState, f'{NODE}/get_state')
         self.change_state = node.create_client(ChangeState, f'{NODE}/change_state')
+        self.parameters = node.create_client(SetParameters, f'{NODE}/set_parameters')
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
 
@@ -126,8 +139,11 @@ class Probe:
             del self.joint_states[:-200]
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
+        ours = [s for s in msg.status if s.name.startswith(self.status_prefix)]
+        if not ours:  # another node's array on the shared /diagnostics
+            return
         with self.lock:
-            self.diagnostics.append(msg)
+            self.diagnostics.append(DiagnosticArray(header=msg.header, status=ours))
             del self.diagnostics[:-50]
 
     def joint_state_count(self) -> int:
@@ -143,14 +159,15 @@ class Probe:
         with self.lock:
             if not self.diagnostics:
                 return None
-            return next(s for s in self.diagnostics[-1].status if s.name.endswith(': bus'))
+            return next(s for s in self.diagnostics[-1].status
+                        if s.name == self.status_prefix + 'bus')
 
     def servo_status(self, joint: str) -> DiagnosticStatus | None:
         with self.lock:
             if not self.diagnostics:
                 return None
             return next((s for s in self.diagnostics[-1].status
-                         if s.name.endswith(f': {joint}')), None)
+                         if s.name == self.status_prefix + joint), None)
 
     def publish(self, names, values, velocities=()) -> None:
         msg = JointState(name=list(names))
@@ -190,6 +207,12 @@ class Probe:
         request = ChangeState.Request(transition=Transition(id=transition_id))
         return self.call(self.change_state, request).success
 
+    def set_parameter(self, name: str, value: Any) -> SetParametersResult:
+        """``ros2 param set`` on the driver: the result says whether and why not."""
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return self.call(self.parameters, request).results[0]
+
 
 def wait_for(predicate: Callable[[], Any], timeout: float, what: str,
              detail: Callable[[], str] = lambda: '') -> Any:
@@ -205,4 +228,4 @@ def wait_for(predicate: Callable[[], Any], timeout: float, what: str,
 
 
 def values_of(status: DiagnosticStatus | None) -> dict[str, str]:
-    return {} if status is None else {kv.key: kv.value for kv in status.values}
+    return {} if status is None else diagnostics.values_of(status)

@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.safety import SafetyState
 
 from hexapod_driver.bus import DxlBus
-from hexapod_driver.driver_core import (CommandError, DriverCore, DriverSettings,
-                                        SafetyState, SettingsError)
+from hexapod_driver.driver_core import CommandError, DriverCore, DriverSettings, SettingsError
 from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_driver.joint_map import parse_joint_map
 from hexapod_driver.units import BUILTIN_MODELS, ServoModel

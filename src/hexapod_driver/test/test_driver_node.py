@@ -48,10 +48,10 @@ class Rig:
         self.emulator = DxlEmulator(IDS, link=self.link, reboot_time_s=0.05)
         self.emulator.start()
         joint_map = write_joint_map(tmp / 'joint_map.yaml', DIRECTION, OFFSET)
-        namespace = unique_namespace()
-        self.driver = DriverProcess(tmp / 'driver.log', namespace, port=self.link,
+        self.namespace = unique_namespace()
+        self.driver = DriverProcess(tmp / 'driver.log', self.namespace, port=self.link,
                                     joint_map_file=joint_map, **PARAMS)
-        self.probe = Probe(namespace)
+        self.probe = Probe(self.namespace)
 
     def detail(self) -> str:
         return (f'bus diagnostics: {values_of(self.probe.bus_status())}\n'
@@ -113,7 +113,38 @@ def test_startup_configuration_is_what_the_servos_hold(rig: Rig) -> None:
         assert held == {'operating_mode': 0, 'return_delay_time': 0,
                         'current_limit': expected_limit, 'shutdown': 52, 'bus_watchdog': 100,
                         'torque_enable': 1}, f'ID {dxl_id}'
-    assert rig.bus()['fast_sync_read'] == 'True'
+    assert rig.bus()['fast_sync_read'] == 'true'
+
+
+def test_diagnostics_on_the_absolute_topic_named_and_identified(rig: Rig) -> None:
+    """/diagnostics statuses carry the namespace in their names and the bus / servo in
+    their hardware_id (the probe only sees statuses of its own namespace's driver)."""
+    prefix = f'{rig.namespace.strip("/")}/driver_node: '
+    bus = rig.probe.bus_status()
+    assert bus.name == prefix + 'bus'
+    assert bus.hardware_id == f'dynamixel:{rig.link}'
+    rig.wait(lambda: rig.probe.servo_status('lm_shoulder'), 'per-servo status')
+    for k, joint in enumerate(JOINT_NAMES):
+        servo = rig.probe.servo_status(joint)
+        assert servo.name == prefix + joint
+        assert servo.hardware_id == f'dynamixel:{rig.link}#{k + 1}'
+        assert values_of(servo)['id'] == str(k + 1)
+    keys = set(rig.bus())
+    assert {'lifecycle', 'state', 'reason', 'cycle_time_ms_p99', 'command_age_ms',
+            'usb_latency_timer_ms'} <= keys
+    assert all(key == key.lower() and ' ' not in key for key in keys)
+
+
+def test_parameters_are_refused_while_configured_except_autostart(rig: Rig) -> None:
+    result = rig.probe.set_parameter('rate_hz', 100.0)
+    assert not result.successful
+    assert result.reason == 'rate_hz is read at configure; clean up the node first'
+    result = rig.probe.set_parameter('control_mode', 'banana')  # the range comes first
+    assert not result.successful and 'control_mode' in result.reason
+    assert 'banana' in result.reason
+    assert rig.probe.set_parameter('autostart', False).successful
+    assert rig.probe.set_parameter('autostart', True).successful
+    assert rig.bus()['lifecycle'] == 'active'
 
 
 def test_emulator_positions_appear_in_joint_states_in_rad(rig: Rig) -> None:

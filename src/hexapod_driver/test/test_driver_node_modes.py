@@ -1,5 +1,7 @@
-"""driver_node start-up variants, each in its own process: the position baseline,
-nonsense parameters, and an adapter that is missing at start and plugged in later."""
+"""driver_node start-up variants, each in its own process: the position baseline, a bad
+parameter (refused at start, exit 2), a configuration only configure can reject (fixed by
+setting parameters while unconfigured), and an adapter that is missing at start and
+plugged in later."""
 
 from __future__ import annotations
 
@@ -93,20 +95,61 @@ def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(workdir: pathlib.
         assert not any(emu.read_item(i, 'torque_enable') for i in IDS), log
 
 
-def test_nonsense_parameters_leave_the_node_unconfigured_alive_and_saying_why(
-        workdir: pathlib.Path) -> None:
-    driver, probe = _run(workdir, port=workdir / 'none', control_mode='banana')
+@pytest.mark.parametrize('name, value, says', [
+    ('control_mode', 'banana', "must be one of ['torque', 'position', 'current_position']"),
+    ('rate_hz', 0.5, 'must be in [1, 1000] Hz'),  # the table allows it; DriverSettings not
+])
+def test_a_bad_parameter_at_start_refuses_to_start_with_exit_2(
+        workdir: pathlib.Path, name: str, value: object, says: str) -> None:
+    driver = DriverProcess(workdir / 'driver.log', unique_namespace(), **{name: value})
     try:
-        status = wait_for(lambda: probe.bus_status(), 30, 'diagnostics', driver.log_tail)
-        assert status.level == DiagnosticStatus.ERROR
-        assert 'control_mode' in status.message and 'banana' in status.message
-        assert probe.lifecycle_state() == 'unconfigured'
-        assert driver.alive()
-        # and a configure request fails the same way without killing the node
-        assert not probe.transition(Transition.TRANSITION_CONFIGURE)
-        assert driver.alive()
+        code = driver.wait_exit(60)
     finally:
-        _finish(driver, probe)
+        driver.stop()
+    log = (workdir / 'driver.log').read_text()
+    assert code == 2, log
+    assert 'refusing to start' in log and name in log and says in log, log
+
+
+def test_a_bad_configuration_fails_configure_and_is_fixed_by_setting_parameters(
+        workdir: pathlib.Path) -> None:
+    """What only configure can check (here an unknown servo model) leaves the node
+    unconfigured, alive and saying why; parameters set then are read by the next
+    configure, and refused once configured."""
+    link = workdir / 'tty'
+    with DxlEmulator(IDS, link=link) as emu:
+        driver, probe = _run(workdir, port=workdir / 'nothing_here', servo_model='XM999-W0')
+        try:
+            status = wait_for(lambda: probe.bus_status(), 30, 'diagnostics', driver.log_tail)
+            assert status.level == DiagnosticStatus.ERROR
+            assert "unknown servo model 'XM999-W0'" in status.message
+            assert probe.lifecycle_state() == 'unconfigured' and driver.alive()
+            # unconfigured: a valid value is accepted, a bad one refused with the reason
+            refused = probe.set_parameter('control_mode', 'banana')
+            assert not refused.successful and 'control_mode' in refused.reason
+            refused = probe.set_parameter('bus_watchdog_ms', 30)
+            assert not refused.successful and 'multiple of 20' in refused.reason
+            refused = probe.set_parameter('rate_hz', 0.5)  # the driver's own limit
+            assert not refused.successful and 'rate_hz' in refused.reason
+            assert probe.set_parameter('servo_model', 'XM430-W350').successful
+            assert not probe.transition(Transition.TRANSITION_CONFIGURE)  # the port now
+            status = wait_for(lambda: 'cannot start the bus' in probe.bus_status().message
+                              and probe.bus_status(), 10, 'the port named', driver.log_tail)
+            assert 'nothing_here' in status.message and driver.alive()
+            assert probe.set_parameter('port', str(link)).successful
+            assert probe.set_parameter('control_mode', 'position').successful
+            assert probe.transition(Transition.TRANSITION_CONFIGURE)
+            assert all(emu.read_item(i, 'operating_mode') == 3 for i in IDS)
+            status = wait_for(lambda: probe.bus_status().hardware_id == f'dynamixel:{link}'
+                              and probe.bus_status(), 10, 'the new port', driver.log_tail)
+            assert values_of(status)['control_mode'] == 'position'
+            refused = probe.set_parameter('control_mode', 'torque')
+            assert refused.reason == ('control_mode is read at configure; '
+                                      'clean up the node first')
+            assert probe.transition(Transition.TRANSITION_CLEANUP)
+            assert probe.set_parameter('control_mode', 'torque').successful
+        finally:
+            _finish(driver, probe)
 
 
 def test_missing_adapter_at_start_then_configure_on_request(workdir: pathlib.Path) -> None:
