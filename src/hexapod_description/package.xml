@@ -10,6 +10,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>mujoco</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <!-- the node toolkit: parameter descriptors, /diagnostics statuses -->
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -10,9 +10,8 @@
   <exec_depend>hexapod_description</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <test_depend>diagnostic_msgs</test_depend>
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -29,6 +29,7 @@ def test_every_parameter_has_a_description_and_numbers_a_range():
         for p in table.params:
             assert p.description, f'{table.node}.{p.name} has no description'
             if p.element_type in (int, float) and p.low is None and p.high is None \
+                    and p.choices is None \
                     and p.check is None:
                 unbounded.append(f'{table.node}.{p.name}')
     # Offsets and start poses may take any finite value; everything else has a range.

@@ -62,9 +62,9 @@ def _setting(name: str, default: Any, description: str, **valid: Any) -> Param:
     return Param(name, default, description, read_only=False, **valid)
 
 
-#: Every parameter of the node, in the order of config/driver.yaml. The ranges are what a
-#: value can mean; DriverSettings.validate() adds the driver's own limits (rate_hz >= 1,
-#: bus_watchdog_ms <= 2540, shutdown_bits only the Shutdown bits, ...).
+#: Every parameter of the node, in the order of config/driver.yaml, with the limits
+#: DriverSettings.validate() holds the core to (it checks them again at configure, and
+#: alone decides which Shutdown bits exist).
 PARAMETERS = ParamTable(
     node='driver_node', package='hexapod_driver', executable='driver_node',
     summary='Dynamixel X-series bus driver (lifecycle node): joint_states out, joint_effort_cmd\n'
@@ -86,28 +86,28 @@ PARAMETERS = ParamTable(
         _setting('control_mode', 'torque', 'torque (current mode), position or current_position',
                  choices=tuple(m.value for m in ControlMode)),
         _setting('rate_hz', 50.0, 'control rate of the I/O thread (Hz)',
-                 low=0.0, open_low=True, high=1000.0),
+                 low=1.0, high=1000.0),
         _setting('latency_timer_ms', 1.0, 'USB latency timer assumed for reply timeouts (ms)',
                  low=0.0, open_low=True, high=255.0),
         _setting('fast_sync_read', True,
                  'use Fast Sync Read (falls back to Sync Read on failure)'),
         _setting('command_timeout_periods', 3, 'control periods without a command before safe',
-                 low=1),
+                 low=1, high=100),
         _setting('bus_error_window', 5, 'consecutive failed reads tolerated before safe',
-                 low=1),
-        _setting('damping_kd', 0.5, 'damping gain in safe (N m s/rad)', low=0.0),
+                 low=1, high=1000),
+        _setting('damping_kd', 0.5, 'damping gain in safe (N m s/rad)', low=0.0, high=10.0),
         _setting('damping_duration_s', 0.5, 'damping time in safe before torque off (s)',
-                 low=0.0),
-        _setting('bus_watchdog_ms', 100, 'servo-side Bus Watchdog (ms; 0 = off)', low=0,
+                 low=0.0, high=10.0),
+        _setting('bus_watchdog_ms', 100, 'servo-side Bus Watchdog (ms; 0 = off)', low=0, high=2540,
                  check=_watchdog_steps, rule='a multiple of 20'),
         _setting('shutdown_bits', 52,
                  'Shutdown (63) bits: 0x20 overload, 0x10 shock, 0x04 heat, ...',
                  low=0, high=255),
         _setting('health_period_s', 1.0,
                  'period of the voltage / temperature / error poll (s)',
-                 low=0.0, open_low=True),
+                 low=0.1, high=60.0),
         _setting('reboot_settle_s', 0.5,
-                 'wait after a reboot before the servos are pinged (s)', low=0.0),
+                 'wait after a reboot before the servos are pinged (s)', low=0.0, high=10.0),
         _setting('diagnostics_period_s', 1.0, 'period of the diagnostics message (s)',
                  low=0.1, high=10.0),
         _setting('autostart', True,

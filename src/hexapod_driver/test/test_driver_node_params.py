@@ -77,12 +77,14 @@ def test_every_parameter_is_described_with_its_range(context: Context) -> None:
 def test_the_table_says_what_the_driver_accepts() -> None:
     assert PARAMETERS['control_mode'].choices == ('torque', 'position', 'current_position')
     assert PARAMETERS['baud_rate'].choices == SUPPORTED_BAUD_RATES
-    for name, low, high in [('rate_hz', 0.0, 1000.0), ('latency_timer_ms', 0.0, 255.0),
-                            ('shutdown_bits', 0, 255), ('bus_watchdog_ms', 0, None),
-                            ('command_timeout_periods', 1, None), ('bus_error_window', 1, None),
+    # The limits DriverSettings holds the core to, so ros2 param describe shows them.
+    for name, low, high in [('rate_hz', 1.0, 1000.0), ('latency_timer_ms', 0.0, 255.0),
+                            ('shutdown_bits', 0, 255), ('bus_watchdog_ms', 0, 2540),
+                            ('command_timeout_periods', 1, 100), ('bus_error_window', 1, 1000),
+                            ('damping_kd', 0.0, 10.0), ('health_period_s', 0.1, 60.0),
                             ('diagnostics_period_s', 0.1, 10.0)]:
         assert (PARAMETERS[name].low, PARAMETERS[name].high) == (low, high), name
-    assert PARAMETERS['rate_hz'].open_low and PARAMETERS['latency_timer_ms'].open_low
+    assert PARAMETERS['latency_timer_ms'].open_low
     assert PARAMETERS.validate({'bus_watchdog_ms': 0})['bus_watchdog_ms'] == 0
     with pytest.raises(ParameterError, match='bus_watchdog_ms must be a multiple of 20'):
         PARAMETERS.validate({'bus_watchdog_ms': 30})
@@ -101,19 +103,18 @@ def test_supported_baud_rates_are_the_servos_that_dynamixel_sdk_opens() -> None:
 #: (parameter, bad value, what the refusal says). Outside the descriptor's range rclpy
 #: itself refuses the value ('out of range'); inside it the table or DriverSettings does.
 BAD_VALUES = [
-    ('rate_hz', 0.0, 'rate_hz must be in (0, 1000]'),
-    ('rate_hz', 0.5, 'rate_hz = 0.5: must be in [1, 1000] Hz'),  # DriverSettings' limit
+    ('rate_hz', 0.5, 'out of range'),
     ('latency_timer_ms', 300.0, 'out of range'),
     ('control_mode', 'velocity', 'control_mode must be one of'),
     ('baud_rate', 4_500_000, 'baud_rate must be one of'),
     ('bus_watchdog_ms', 30, 'bus_watchdog_ms must be a multiple of 20'),
-    ('bus_watchdog_ms', 4000, 'bus_watchdog_ms = 4000: must be 0 (off) or a multiple of 20'),
+    ('bus_watchdog_ms', 4000, 'out of range'),
     ('shutdown_bits', 2, 'shutdown_bits = 2: must combine the bits'),
     ('command_timeout_periods', 0, 'out of range'),
     ('damping_kd', -0.1, 'out of range'),
     ('diagnostics_period_s', 0.05, 'out of range'),
     ('port', '', 'port must not be empty'),
-    ('fast_sync_read', 'yes', 'fast_sync_read must be a bool'),
+    ('fast_sync_read', 'yes', 'fast_sync_read must be true or false'),
 ]
 
 

@@ -37,6 +37,8 @@ IMPORT_KEYS = {
     'builtin_interfaces': 'builtin_interfaces',
     'diagnostic_msgs': 'diagnostic_msgs',
     'geometry_msgs': 'geometry_msgs',
+    'launch': 'launch',
+    'launch_ros': 'launch_ros',
     'lifecycle_msgs': 'lifecycle_msgs',
     'nav_msgs': 'nav_msgs',
     'rcl_interfaces': 'rcl_interfaces',
