@@ -22,6 +22,7 @@ from typing import IO, Any, Callable, Mapping
 
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from hexapod_description.params import flatten
 from hexapod_description.realtime import ENV_VAR as REALTIME_ENV, RealtimeError, RealtimeSettings
 
 LOG = logging.getLogger('hexapod_bringup.graph')
@@ -135,17 +136,6 @@ def resolve_params_file(ref: str) -> pathlib.Path:
     return resolved
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    """Nested parameter dictionaries -> dotted names, as ROS 2 reads a params file."""
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, Mapping):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
-
-
 def node_parameters(node: NodeSpec, extra_overrides: Mapping[str, Any] | None = None
                     ) -> dict[str, Any]:
     """The parameters ``node`` starts with beyond its declared defaults: its params files
@@ -154,7 +144,7 @@ def node_parameters(node: NodeSpec, extra_overrides: Mapping[str, Any] | None = 
     for ref in node.params:
         data = yaml.safe_load(resolve_params_file(ref).read_text()) or {}
         for section in ('/**', node.name, f'/{node.name}'):
-            values.update(_flatten((data.get(section) or {}).get('ros__parameters') or {}))
+            values.update(flatten((data.get(section) or {}).get('ros__parameters') or {}))
     values.update(node.overrides)
     values.update(extra_overrides or {})
     return values

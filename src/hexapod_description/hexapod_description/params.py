@@ -364,6 +364,17 @@ class ParamTable:
         return text.replace(current, self.markdown())
 
 
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested parameter dictionaries -> dotted names, as ROS 2 reads a params file."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
 def covariance3x3(values: Iterable[float]) -> list[float]:
     """Check a row-major 3x3 covariance: 9 finite values, symmetric, diagonal >= 0.
 

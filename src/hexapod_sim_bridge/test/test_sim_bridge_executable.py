@@ -12,21 +12,12 @@ import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 from hexapod_description.constants import JOINT_NAMES
+from hexapod_description.params import flatten
 from hexapod_sim_bridge.sim_bridge_node import PARAMETERS, main
 
 PACKAGE = 'hexapod_sim_bridge'
 EXECUTABLE = pathlib.Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / 'sim_bridge'
 CONFIG = pathlib.Path(get_package_share_directory(PACKAGE)) / 'config' / 'sim_bridge.yaml'
-
-
-def _flatten(tree: dict, prefix: str = '') -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
 
 
 def test_help_prints_usage_and_exits_zero_without_ros(capsys):
@@ -55,7 +46,7 @@ def test_unexpected_arguments_are_refused_with_exit_2():
 
 
 def test_shipped_yaml_holds_exactly_the_declared_defaults():
-    params = _flatten(yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters'])
+    params = flatten(yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters'])
     declared = PARAMETERS.defaults()
     assert tuple(params) == PARAMETERS.names  # same names, same order
     for name, default in declared.items():
