@@ -11,6 +11,7 @@
        in the ament index, come with hexapod_bringup (its robot graphs start them). -->
   <test_depend>hexapod_bringup</test_depend>
   <test_depend>hexapod_description</test_depend>
+  <test_depend>hexapod_driver</test_depend>
   <test_depend>hexapod_policy</test_depend>
   <test_depend>hexapod_rtmg</test_depend>
   <test_depend>hexapod_sim_bridge</test_depend>
