@@ -97,7 +97,8 @@ def test_ctrl_c_under_torque_turns_every_servo_off_and_exits_0(workdir: pathlib.
 
 @pytest.mark.parametrize('name, value, says', [
     ('control_mode', 'banana', "must be one of ['torque', 'position', 'current_position']"),
-    ('rate_hz', 0.5, 'must be in [1, 1000] Hz'),  # the table allows it; DriverSettings not
+    ('rate_hz', 0.5, 'out of range Min: 1.0, Max: 1000.0'),  # refused by the descriptor
+    ('shutdown_bits', 2, 'must combine the bits'),  # the table allows it; DriverSettings not
 ])
 def test_a_bad_parameter_at_start_refuses_to_start_with_exit_2(
         workdir: pathlib.Path, name: str, value: object, says: str) -> None:
