@@ -32,6 +32,12 @@ class CommandConfig:
     """Probability that a sampled command moves along one axis only (vx, vy or wz, equally
     likely): an operator's commands are mostly pure forward, pure strafe or pure turn,
     and a command drawn uniformly from the 3-D box almost never is."""
+    small_command_prob: float = 0.0
+    """Probability that a sampled command is scaled by ``small_command_scale``: small
+    commands (0.05 m/s, 0.1 rad/s) are where v6b fell furthest short (half the command),
+    and a uniform draw gives few of them."""
+    small_command_scale: tuple[float, float] = (0.15, 0.45)
+    """Range of the scale applied to a small command (a uniform draw per command)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,6 +170,11 @@ STAGE2_REWARDS: Mapping[str, float] = {
 #: scores a 0.04 m/s shortfall 0.92, and the v3 policy walked 0.1 m/s commands at 0.06;
 #: 0.008 scores it 0.82 (training/README.md).
 STAGE2_LIN_VEL_SIGMA = 0.008
+#: Stage 3 (policy v6c, a fine-tune of stage 2 on small and single-axis commands): the
+#: narrow kernels weigh twice stage 2's, so the last centimetres per second and the yaw
+#: drift under pure translation (a zero yaw command) pay more than the wide kernels.
+STAGE3_REWARDS: Mapping[str, float] = {
+    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -295,6 +306,12 @@ def default_config(smoke: bool = False) -> TrainConfig:
     stage1_ppo = PPOConfig(privileged_critic=True)
     stage2_ppo = dataclasses.replace(stage1_ppo, learning_rate=1e-4, max_iterations=1000,
                                      symmetry='augment')
+    # Policy v6c: stage 3 fine-tunes stage 2's policy where v6b fell short (small and
+    # single-axis commands, yaw drift), at half stage 2's learning rate.
+    stage3_env = dataclasses.replace(
+        stage2_env, commands=dataclasses.replace(
+            stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35))
+    stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
@@ -304,10 +321,15 @@ def default_config(smoke: bool = False) -> TrainConfig:
         stage2_ppo = dataclasses.replace(stage2_ppo, max_iterations=2, num_steps_per_env=8,
                                          hidden_dims=(32, 32), save_interval=1,
                                          eval_interval=2)
+        stage3_env = dataclasses.replace(stage3_env, num_envs=8, episode_s=2.0)
+        stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5)
     return TrainConfig(stages=(
         StageConfig('stage1', stage1_env, RewardConfig(weights=dict(STAGE1_REWARDS)),
                     stage1_ppo),
         StageConfig('stage2', stage2_env, RewardConfig(weights=dict(STAGE2_REWARDS),
                                                        lin_vel_sigma=STAGE2_LIN_VEL_SIGMA),
                     stage2_ppo, init_from='stage1'),
+        StageConfig('stage3', stage3_env, RewardConfig(weights=dict(STAGE3_REWARDS),
+                                                       lin_vel_sigma=STAGE2_LIN_VEL_SIGMA),
+                    stage3_ppo, init_from='stage2'),
     ), run_dir='runs/smoke' if smoke else 'runs/train')

@@ -200,6 +200,8 @@ class HexapodBatchEnv:
         single = np.flatnonzero(self.rng.random(k) < c.single_axis_prob)
         keep = self.rng.integers(0, 3, single.size)
         cmd[single] *= np.eye(3)[keep]
+        small = np.flatnonzero(self.rng.random(k) < c.small_command_prob)
+        cmd[small] *= self.rng.uniform(*c.small_command_scale, (small.size, 1))
         cmd[self.rng.random(k) < c.standing_prob] = 0.0
         self.command[idx] = cmd
         self.cmd_steps[idx] = 0

@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import sys
 import time
+from typing import Any
 
 import numpy as np
 import onnx
@@ -61,13 +62,43 @@ def _differences(a: object, b: object, prefix: str = '') -> list[str]:
     return [] if a == b else [prefix.rstrip('.')]
 
 
+def _default_paths(obj: Any, prefix: str = '') -> set[str]:
+    """Dotted paths of the dataclass fields of ``obj`` that hold their declared default."""
+    paths: set[str] = set()
+    for field in dataclasses.fields(obj):
+        value, path = getattr(obj, field.name), f'{prefix}{field.name}'
+        if dataclasses.is_dataclass(value):
+            paths |= _default_paths(value, path + '.')
+        elif field.default is not dataclasses.MISSING and value == field.default:
+            paths.add(path)
+        elif (field.default_factory is not dataclasses.MISSING
+              and value == field.default_factory()):
+            paths.add(path)
+    return paths
+
+
+def _recorded(tree: Any, path: str) -> bool:
+    """Whether the recorded JSON tree has the dotted ``path``."""
+    for key in path.split('.'):
+        if not isinstance(tree, dict) or key not in tree:
+            return False
+        tree = tree[key]
+    return True
+
+
 def check_stage_config(stage: StageConfig, stage_dir: pathlib.Path) -> None:
-    """Record the stage's config, or raise if the recorded one differs from it."""
+    """Record the stage's config, or raise if the recorded one differs from it.
+
+    An option added to the code after the stage was trained is not a change while it
+    holds its default (defaults of new options keep the old behaviour).
+    """
     current = json.loads(json.dumps(dataclasses.asdict(stage), default=str))
     path = stage_dir / 'stage_config.json'
     if path.exists():
         recorded = json.loads(path.read_text())
-        changed = _differences(recorded, current)
+        defaults = _default_paths(stage)
+        changed = [c for c in _differences(recorded, current)
+                   if _recorded(recorded, c) or c not in defaults]
         if changed:
             raise StageConfigMismatch(
                 f'{stage.name}: the config has changed since {stage_dir} was trained '

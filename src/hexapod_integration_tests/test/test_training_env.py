@@ -72,18 +72,19 @@ def test_training_observation_is_the_policy_node_module() -> None:
     np.testing.assert_array_equal(obs, want)
 
 
-def test_smoke_training_of_both_stages_exports_a_policy_the_node_accepts(
+def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
         tmp_path: pathlib.Path) -> None:
     pytest.importorskip('torch')  # training.train exports with torch
     from training.train import main
 
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
-    for stage in ('stage1', 'stage2'):
+    assert [s.name for s in default_config().stages] == ['stage1', 'stage2', 'stage3']
+    for stage in ('stage1', 'stage2', 'stage3'):
         summary = json.loads((tmp_path / stage / 'summary.json').read_text())
         assert summary['iterations'] == default_config(smoke=True).stages[0].ppo.max_iterations
         assert summary['export_max_abs_error'] <= 1e-5
     assert (tmp_path / 'reward_stage1.png').is_file()
-    runner = PolicyRunner(tmp_path / 'stage2' / 'policy.onnx',
+    runner = PolicyRunner(tmp_path / 'stage3' / 'policy.onnx',
                           PolicyContract.build(gait_period=RtmgParams().gait_period))
     runner.obs[:] = 0.1
     assert runner.run().value == 'ok'
@@ -101,6 +102,17 @@ def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -
     changed = dataclasses.replace(stage, ppo=dataclasses.replace(stage.ppo, max_iterations=7))
     with pytest.raises(StageConfigMismatch, match=r'ppo\.max_iterations.*--restart stage2'):
         check_stage_config(changed, tmp_path / 'stage2')
+    # An option the code gained after the stage was trained is no change at its default,
+    # and is one at any other value.
+    recorded = tmp_path / 'stage2' / 'stage_config.json'
+    tree = json.loads(recorded.read_text())
+    del tree['env']['commands']['small_command_prob']
+    recorded.write_text(json.dumps(tree))
+    check_stage_config(stage, tmp_path / 'stage2')
+    smaller = dataclasses.replace(stage, env=dataclasses.replace(stage.env, commands=(
+        dataclasses.replace(stage.env.commands, small_command_prob=0.5))))
+    with pytest.raises(StageConfigMismatch, match='small_command_prob'):
+        check_stage_config(smaller, tmp_path / 'stage2')
     # --restart discards the named stage and the ones after it, keeps the earlier.
     (tmp_path / 'stage1').mkdir()
     (tmp_path / 'stage1' / 'keep').write_text('x')

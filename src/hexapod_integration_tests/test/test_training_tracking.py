@@ -32,6 +32,18 @@ def test_single_axis_commands_move_along_one_axis_only() -> None:
     assert set(np.flatnonzero(env.command)[::1] % 3) == {0, 1, 2}  # every axis drawn
 
 
+def test_small_commands_are_scaled_into_the_low_part_of_the_range() -> None:
+    commands = dataclasses.replace(CommandConfig(), standing_prob=0.0, small_command_prob=1.0,
+                                   small_command_scale=(0.15, 0.45))
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=64, commands=commands),
+                          RewardConfig(weights={}), seed=4)
+    limit = np.array([0.2, 0.1, 0.5])
+    assert np.all(np.abs(env.command) <= 0.45 * limit + 1e-12)
+    uniform = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=64, commands=dataclasses.replace(
+        commands, small_command_prob=0.0)), RewardConfig(weights={}), seed=4)
+    assert np.any(np.abs(uniform.command) > 0.45 * limit)
+
+
 def test_a_robot_without_randomisation_has_the_nominal_physics() -> None:
     rand = dataclasses.replace(RandomizationConfig(), enabled=False)
     env = HexapodBatchEnv(dataclasses.replace(SMALL, randomization=rand),
