@@ -26,8 +26,15 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <!-- record: rosbag2-compatible MCAP files (PyPI, pinned in requirements.txt) -->
+  <exec_depend>mcap</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
+  <!-- the recordings read back by a reader that is not ours (requirements-dev.txt) -->
+  <test_depend>rosbags</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

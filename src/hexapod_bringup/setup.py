@@ -30,6 +30,7 @@ setup(
             'teleop_keyboard = hexapod_bringup.teleop_keyboard:main',
             'run_sim = hexapod_bringup.run_sim:main',
             'run_stairs = hexapod_bringup.stairs:main',
+            'record = hexapod_bringup:record_entry',
         ],
     },
 )

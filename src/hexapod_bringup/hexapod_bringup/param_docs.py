@@ -19,6 +19,7 @@ LOG = logging.getLogger('hexapod_bringup.param_docs')
 
 #: ``module:attribute`` of each node's table -> its README, relative to the repository.
 TABLES: dict[str, str] = {
+    'hexapod_bringup.record:PARAMETERS': 'src/hexapod_bringup/README.md',
     'hexapod_driver.driver_node:PARAMETERS': 'src/hexapod_driver/README.md',
     'hexapod_imu.imu_node:PARAMETERS': 'src/hexapod_imu/README.md',
     'hexapod_policy.config:PARAMETERS': 'src/hexapod_policy/README.md',

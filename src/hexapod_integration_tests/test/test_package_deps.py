@@ -57,9 +57,12 @@ IMPORT_KEYS = {
     'serial': 'python3-serial',
     'yaml': 'python3-yaml',
     # PyPI only
+    'mcap': 'mcap',
+    'mcap_ros2': 'mcap-ros2-support',
     'mujoco': 'mujoco',
     'onnx': 'onnx',
     'onnxruntime': 'onnxruntime',
+    'rosbags': 'rosbags',
 }
 
 # Keys declared on purpose although no code of the package imports them: pkg -> key -> why.

@@ -26,7 +26,7 @@ DOCUMENTED: dict[str, tuple[str, ...]] = {
     'hexapod_rtmg': ('rtmg_node',),
     'hexapod_driver': ('driver_node', 'dxl_emulator'),
     'hexapod_imu': ('imu_node', 'imu_emulator'),
-    'hexapod_bringup': ('bringup', 'teleop_keyboard', 'run_sim', 'run_stairs'),
+    'hexapod_bringup': ('bringup', 'teleop_keyboard', 'run_sim', 'run_stairs', 'record'),
 }
 PAIRS = [(pkg, exe) for pkg, exes in DOCUMENTED.items() for exe in exes]
 WORKSPACE = REPO_ROOT
