@@ -8,11 +8,15 @@ Discovery stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) un
 is opened on purpose: ``--discovery subnet`` or ``HEXAPOD_DISCOVERY=subnet`` (the
 systemd unit's variable) lets a teleop or a viewer on the robot's subnet join the graph.
 An inherited ``ROS_AUTOMATIC_DISCOVERY_RANGE`` alone does not open it.
+
+``--record DIR`` (or ``HEXAPOD_RECORD=DIR``, the systemd unit's variable) adds the
+``record`` node: each run writes the bag ``DIR/<graph>_<date-time>/``.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import logging
 import os
 import pathlib
@@ -21,13 +25,27 @@ from typing import Any
 
 import yaml
 
-from hexapod_bringup.graph import GraphError, load_graph, run_graph
+from hexapod_bringup.graph import GraphError, GraphSpec, load_graph, run_graph, \
+    with_recorder
 
 LOG = logging.getLogger('hexapod_bringup')
 #: ``--discovery`` choices -> ROS_AUTOMATIC_DISCOVERY_RANGE.
 DISCOVERY = {'localhost': 'LOCALHOST', 'subnet': 'SUBNET'}
 #: The unit-file variable that picks the discovery range when no argument does.
 DISCOVERY_ENV = 'HEXAPOD_DISCOVERY'
+#: The unit-file variable that turns recording on when no ``--record`` is given.
+RECORD_ENV = 'HEXAPOD_RECORD'
+
+
+def recorded(graph: GraphSpec, record_dir: str | None, env: dict[str, str],
+             now: datetime.datetime | None = None) -> GraphSpec:
+    """``graph`` with a recorder into ``<dir>/<graph>_<date-time>`` when a directory is
+    given (``--record`` first, then ``HEXAPOD_RECORD``); unchanged otherwise."""
+    directory = record_dir or env.get(RECORD_ENV, '').strip()
+    if not directory:
+        return graph
+    stamp = (now or datetime.datetime.now()).strftime('%Y_%m_%d-%H_%M_%S')
+    return with_recorder(graph, pathlib.Path(directory).resolve() / f'{graph.name}_{stamp}')
 
 
 def discovery_range(choice: str | None, env: dict[str, str]) -> tuple[str, str]:
@@ -76,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f'DDS discovery range (default: ${DISCOVERY_ENV}, else '
                              'localhost); subnet lets a teleop or viewer on the robot\'s '
                              'network join')
+    parser.add_argument('--record', default=None, metavar='DIR',
+                        help=f'record the graph\'s topics to DIR/<graph>_<date-time>/ '
+                             f'(rosbag2 MCAP; default: ${RECORD_ENV}, else no recording)')
     return parser
 
 
@@ -88,7 +109,7 @@ def main(args: list[str] | None = None) -> int:
             LOG.warning('%s', note)
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = chosen
         LOG.info('discovery range %s', chosen)
-        graph = load_graph(opts.graph)
+        graph = recorded(load_graph(opts.graph), opts.record, dict(os.environ))
         overrides = {'use_sim_time': True} if opts.use_sim_time else {}
         return run_graph(graph, namespace=opts.namespace, overrides=overrides,
                          node_overrides=parse_set(opts.set), log_dir=opts.log_dir)

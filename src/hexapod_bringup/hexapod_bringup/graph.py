@@ -18,7 +18,7 @@ import pathlib
 import signal
 import subprocess
 import time
-from typing import IO, Any, Callable, Mapping
+from typing import IO, Any, Callable, Mapping, Sequence
 
 import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
@@ -48,6 +48,9 @@ class NodeSpec:
     #: Real-time settings of the process (``HEXAPOD_REALTIME``, hexapod_description.realtime),
     #: e.g. ``priority=80,cpus=3,lock_memory=1,gc=freeze``; '' = normal scheduling.
     realtime: str = ''
+    #: Stopped only once every other node has exited (a recorder that must see the
+    #: controllers' parting commands).
+    stop_last: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +96,27 @@ def parse_graph(data: Mapping[str, Any], source: str = '<graph>') -> GraphSpec:
         raise GraphError(f'{source}: duplicate node names in {names}')
     env = {str(k): str(v) for k, v in (data.get('env') or {}).items()}
     return GraphSpec(name=str(data.get('name', source)), nodes=tuple(nodes), env=env)
+
+
+#: The recorder ``with_recorder`` adds (``ros2 run hexapod_bringup record``).
+RECORDER_NAME = 'recorder'
+
+
+def with_recorder(graph: GraphSpec, bag: pathlib.Path | str,
+                  topics: Sequence[str] | None = None) -> GraphSpec:
+    """``graph`` with a ``record`` node writing the bag directory ``bag``.
+
+    It starts first (it sees every node's first message) and stops last (it sees their
+    parting ones); it is not required, so a recorder that fails leaves the robot running.
+    """
+    overrides: dict[str, Any] = {'output': str(bag)}
+    if topics is not None:
+        overrides['topics'] = list(topics)
+    recorder = NodeSpec(name=RECORDER_NAME, package='hexapod_bringup', executable='record',
+                        overrides=overrides, required=False, stop_last=True)
+    if any(n.name == RECORDER_NAME for n in graph.nodes):
+        raise GraphError(f'graph {graph.name} already has a node named {RECORDER_NAME}')
+    return dataclasses.replace(graph, nodes=(recorder, *graph.nodes))
 
 
 def load_graph(name_or_path: str) -> GraphSpec:
@@ -285,8 +309,21 @@ class GraphRunner:
         return self.exit_reason
 
     def stop(self, grace_s: float = 5.0, term_s: float = 2.0) -> dict[str, int | None]:
-        """SIGINT every node (reverse start order), then SIGTERM, then SIGKILL stragglers."""
+        """SIGINT every node (reverse start order), then SIGTERM, then SIGKILL stragglers.
+
+        Nodes marked ``stop_last`` get the same sequence once all the others are gone.
+        """
         runs = list(self._running.values())[::-1]
+        self._stop_group([r for r in runs if not r.spec.stop_last], grace_s, term_s)
+        self._stop_group([r for r in runs if r.spec.stop_last], grace_s, term_s)
+        codes: dict[str, int | None] = {}
+        for run in runs:
+            codes[run.spec.name] = run.process.poll()
+            if run.log_file is not None:
+                run.log_file.close()
+        return codes
+
+    def _stop_group(self, runs: list[_Running], grace_s: float, term_s: float) -> None:
         for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, term_s),
                             (signal.SIGKILL, 1.0)):
             pending = [r for r in runs if r.process.poll() is None]
@@ -302,12 +339,6 @@ class GraphRunner:
             deadline = self._clock() + wait_s
             while self._clock() < deadline and any(r.process.poll() is None for r in pending):
                 time.sleep(0.05)
-        codes: dict[str, int | None] = {}
-        for run in runs:
-            codes[run.spec.name] = run.process.poll()
-            if run.log_file is not None:
-                run.log_file.close()
-        return codes
 
 
 def run_graph(graph: GraphSpec, **kwargs: Any) -> int:

@@ -18,6 +18,7 @@ import json
 import logging
 import os
 import pathlib
+import shutil
 import sys
 import time
 from typing import Callable, Sequence
@@ -34,7 +35,8 @@ from sensor_msgs.msg import JointState
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
-from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
+from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph, \
+    with_recorder
 from hexapod_bringup.reference import run_reference
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
                                       command_at, compute_report, plot_tracking,
@@ -166,13 +168,20 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       events: Sequence[tuple[float, Callable[[ScenarioNode], None]]] = (),
                       log_dir: pathlib.Path | None = None,
                       wall_limit_s: float = 180.0,
-                      operator: HeadingHold | None = None) -> tuple[Recording, str | None]:
+                      operator: HeadingHold | None = None,
+                      record: pathlib.Path | None = None) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
+
+    ``record``: a bag directory the graph's ``record`` node writes (replaced if it exists).
 
     ``events`` are ``(t, action)`` pairs: ``action(scenario)`` runs once when the profile
     time passes ``t`` (a push, say). ``until`` may end the run early (a goal reached).
     ``operator`` steers the profile's command from the odometry (a course's centre line).
     """
+    if record is not None:
+        if record.exists():
+            shutil.rmtree(record)
+        graph = with_recorder(graph, record.resolve())
     runner = GraphRunner(graph, overrides=overrides, node_overrides=node_overrides,
                          log_dir=log_dir)
     rclpy.init()
@@ -230,6 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='real-time settings for every node of the graph, as a graph '
                              "file's realtime: entry (e.g. priority=80,gc=freeze); needs "
                              'root or an RLIMIT_RTPRIO, else the nodes say why not')
+    parser.add_argument('--no-record', action='store_true',
+                        help='do not write the run\'s bag (<out>/recording/, rosbag2 MCAP)')
     return parser
 
 
@@ -285,7 +296,8 @@ def main(args: list[str] | None = None) -> int:
     LOG.info('controller %s, scene %s', controller, opts.scene)
     wall0 = time.monotonic()
     rec, reason = run_graph_profile(graph, DEFAULT_PROFILE, node_overrides=node_overrides,
-                                    log_dir=opts.out / 'logs', wall_limit_s=opts.timeout)
+                                    log_dir=opts.out / 'logs', wall_limit_s=opts.timeout,
+                                    record=None if opts.no_record else opts.out / 'recording')
     wall = time.monotonic() - wall0
     if reason is not None:
         LOG.error('run failed: %s (node logs in %s)', reason, opts.out / 'logs')

@@ -116,6 +116,7 @@ class Harness:
     out: pathlib.Path
     controllers: tuple[str, ...]
     operator: HeadingHold | None = HeadingHold()  #: steers the course runs (not the pushes)
+    record: bool = True  #: one bag per run in <out>/recordings/
 
     def graph(self, controller: str):
         return load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
@@ -130,10 +131,12 @@ class Harness:
             # it, and in standby (no commands) each sim step waits out the lockstep timeout:
             # take over at once.
             nodes['policy_node'] = {'model_path': str(self.model), 'autostart_steady_s': 0.0}
-        logs = self.out / 'logs' / f'{tag or scene}_{controller}_{seed}'
+        run = f'{tag or scene}_{controller}_{seed}'
         return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
                                  overrides={'use_sim_time': True}, until=until, events=events,
-                                 log_dir=logs, wall_limit_s=600.0, operator=operator)
+                                 log_dir=self.out / 'logs' / run, wall_limit_s=600.0,
+                                 operator=operator,
+                                 record=self.out / 'recordings' / run if self.record else None)
 
 
 def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
@@ -240,6 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--model', type=pathlib.Path, default=None,
                         help='ONNX policy (default: the shipped policy)')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('out/stairs'))
+    parser.add_argument('--no-record', action='store_true',
+                        help='do not write a bag per run (<out>/recordings/<run>/)')
     parser.add_argument('--no-steer', action='store_true',
                         help='no operator: the course runs get the bare forward command')
     return parser
@@ -258,7 +263,7 @@ def main(args: list[str] | None = None) -> int:
             LOG.error('%s', exc)
             return 2
     h = Harness(model, opts.out, tuple(opts.controllers),
-                None if opts.no_steer else HeadingHold())
+                None if opts.no_steer else HeadingHold(), record=not opts.no_record)
     wall0 = time.monotonic()
     report: dict = {'model': str(model) if model else None, 'seeds': opts.seeds,
                     'seed_ranges': SEED_RANGES,

@@ -1,0 +1,63 @@
+"""A graph with a recorder: it stops after the controllers, so their parting commands are
+in the bag; ``bringup --record`` / ``HEXAPOD_RECORD`` name the bag after the graph."""
+
+from __future__ import annotations
+
+import datetime
+import pathlib
+import time
+
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+
+from hexapod_bringup.bringup import RECORD_ENV, recorded
+from hexapod_bringup.graph import RECORDER_NAME, GraphRunner, load_graph, with_recorder
+
+
+def wait_for(predicate, limit_s: float) -> bool:
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+def test_record_option_and_variable_name_the_bag_after_the_graph(tmp_path):
+    graph = load_graph('sim_baseline')
+    now = datetime.datetime(2026, 12, 24, 18, 30, 5)
+    assert recorded(graph, None, {}) is graph
+    by_option = recorded(graph, str(tmp_path), {RECORD_ENV: '/elsewhere'}, now=now)
+    by_env = recorded(graph, None, {RECORD_ENV: str(tmp_path)}, now=now)
+    for g in (by_option, by_env):
+        first = g.nodes[0]
+        assert (first.name, first.executable, first.stop_last, first.required) == \
+            (RECORDER_NAME, 'record', True, False)
+        expected = tmp_path.resolve() / 'sim_baseline_2026_12_24-18_30_05'
+        assert first.overrides['output'] == str(expected)
+        assert [n.name for n in g.nodes[1:]] == [n.name for n in graph.nodes]
+
+
+def test_the_policys_parting_zero_command_is_recorded(tmp_path: pathlib.Path):
+    bag = tmp_path / 'bag'
+    graph = with_recorder(load_graph('sim_policy'), bag,
+                          topics=['joint_effort_cmd', 'joint_states', '/rosout'])
+    runner = GraphRunner(graph, log_dir=tmp_path / 'logs')
+    runner.start()
+    policy_log = tmp_path / 'logs' / 'policy_node.log'
+    try:
+        assert wait_for(lambda: policy_log.exists() and '-> active' in policy_log.read_text(),
+                        180.0), policy_log.read_text()[-2000:] if policy_log.exists() else ''
+        time.sleep(1.0)  # some steps under the policy
+        assert runner.poll() is None
+    finally:
+        codes = runner.stop()
+    assert codes == {RECORDER_NAME: 0, 'policy_node': 0, 'sim_bridge': 0}, codes
+    efforts = []
+    with AnyReader([bag]) as reader:
+        for conn, _stamp, raw in reader.messages():
+            if conn.topic == '/joint_effort_cmd':
+                efforts.append(list(deserialize_message(raw, JointState).effort))
+    assert any(any(v != 0.0 for v in e) for e in efforts), 'no command under the policy'
+    assert efforts[-1] == [0.0] * 18, efforts[-1]
