@@ -28,11 +28,12 @@
   <exec_depend>sensor_msgs</exec_depend>
   <!-- record: rosbag2-compatible MCAP files (PyPI, pinned in requirements.txt) -->
   <exec_depend>mcap</exec_depend>
+  <!-- plot: decodes a recording with the message definitions it carries -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
-  <test_depend>mcap-ros2-support</test_depend>
   <!-- the recordings read back by a reader that is not ours (requirements-dev.txt) -->
   <test_depend>rosbags</test_depend>
 

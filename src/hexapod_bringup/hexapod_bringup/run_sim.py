@@ -38,6 +38,7 @@ from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph, \
     with_recorder
 from hexapod_bringup.reference import run_reference
+from hexapod_bringup.plot import plot_recording, recording_from_bag
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
                                       command_at, compute_report, plot_tracking,
                                       profile_duration, segment_speeds, yaw_of)
@@ -132,6 +133,7 @@ class ScenarioNode(Node):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         if self.t0 is None and self.controller_seen:
             self.t0 = stamp + self.settle_s
+            self.rec.start_s = self.t0
         self.sim_now = stamp
         q = msg.pose.pose.orientation
         p = msg.pose.pose.position
@@ -261,6 +263,11 @@ def _ground(scene: str) -> Callable[[np.ndarray], np.ndarray] | None:
     return course.height_at if course is not None else None
 
 
+#: Figures of the report recomputed from the recording (``report['from_recording']``).
+RECORDING_CHECK_KEYS = ('samples', 'vx_rmse', 'vy_rmse', 'wz_rmse', 'torso_osc', 'distance_m',
+                        'fell')
+
+
 def reference_figures(report: dict, reference: Recording,
                       ground: Callable[[np.ndarray], np.ndarray] | None) -> dict:
     """The reference run's figures and, per segment, how far the ROS run's speeds are."""
@@ -311,9 +318,19 @@ def main(args: list[str] | None = None) -> int:
         reference = run_reference(graph, DEFAULT_PROFILE, node_overrides=node_overrides)
         report['no_ros_reference'] = reference_figures(report, reference,
                                                        _ground(opts.scene))
+    report['profile_start_sim_s'] = rec.start_s
+    title = f'{controller} on {opts.scene}: commanded vs measured'
+    bag = opts.out / 'recording'
+    if opts.no_record:
+        plot_tracking(rec, str(opts.out / 'tracking.png'), title, reference=reference)
+    else:
+        # The figures again from the bag: what a user debugging the run would open.
+        decoded = recording_from_bag(bag, rec.start_s, profile_duration(DEFAULT_PROFILE))
+        report['from_recording'] = {
+            'path': str(bag), **{k: v for k, v in compute_report(
+                decoded, ground=_ground(opts.scene)).items() if k in RECORDING_CHECK_KEYS}}
+        plot_recording(bag, opts.out, title, start_s=rec.start_s, reference=reference)
     (opts.out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
-    plot_tracking(rec, str(opts.out / 'tracking.png'),
-                  f'{controller} on {opts.scene}: commanded vs measured', reference=reference)
     LOG.info('report: %s', opts.out / 'report.json')
     for key in ('controller', 'scene', 'sim_time_s', 'wall_time_s', 'vx_rmse', 'vy_rmse',
                 'wz_rmse', 'fell', 'distance_m', 'torso_osc'):

@@ -94,6 +94,8 @@ class Recording:
     #: controllers' safety-state changes seen on ``diagnostics``: t (profile clock, negative
     #: while settling), node, state, reason; empty where nothing reports (no-ROS runs)
     events: list[dict] = dataclasses.field(default_factory=list)
+    #: sim time at which the profile started (t = 0), None where it is not sim time
+    start_s: float | None = None
 
     def append(self, t: float, cmd: Sequence[float] | np.ndarray,
                pos: Sequence[float] | np.ndarray, vel: Sequence[float] | np.ndarray,

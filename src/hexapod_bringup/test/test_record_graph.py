@@ -7,6 +7,7 @@ import datetime
 import pathlib
 import time
 
+import pytest
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
@@ -61,3 +62,32 @@ def test_the_policys_parting_zero_command_is_recorded(tmp_path: pathlib.Path):
                 efforts.append(list(deserialize_message(raw, JointState).effort))
     assert any(any(v != 0.0 for v in e) for e in efforts), 'no command under the policy'
     assert efforts[-1] == [0.0] * 18, efforts[-1]
+
+
+def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: pathlib.Path):
+    """make sim's report from the live samples and from the bag agree: the bag holds what
+    the run measured, and plot reads it with nothing but the definitions inside."""
+    from hexapod_bringup.plot import plot_recording, recording_from_bag
+    from hexapod_bringup.run_sim import RECORDING_CHECK_KEYS, run_graph_profile
+    from hexapod_bringup.scenario import Segment, compute_report, profile_duration
+
+    profile = (Segment('stand', 1.0), Segment('forward', 3.0, vx=0.1),
+               Segment('turn', 2.0, wz=0.3))
+    bag = tmp_path / 'recording'
+    # Lockstep on sim time: the figures do not depend on this machine's load.
+    rec, reason = run_graph_profile(
+        load_graph('sim_baseline'), profile, overrides={'use_sim_time': True},
+        node_overrides={'sim_bridge': {'mode': 'lockstep'}}, log_dir=tmp_path / 'logs',
+        wall_limit_s=240.0, record=bag)
+    assert reason is None, reason
+    assert rec.start_s is not None
+    decoded = recording_from_bag(bag, rec.start_s, profile_duration(profile))
+    live, again = compute_report(rec), compute_report(decoded)
+    assert abs(again['samples'] - live['samples']) <= 2
+    for key in RECORDING_CHECK_KEYS:
+        if key in ('samples', 'fell'):
+            continue
+        assert again[key] == pytest.approx(live[key], abs=0.005, rel=0.05), key
+    assert again['fell'] == live['fell']
+    figures = plot_recording(bag, tmp_path / 'plots', start_s=rec.start_s)
+    assert all(p.is_file() and p.stat().st_size > 10_000 for p in figures)
