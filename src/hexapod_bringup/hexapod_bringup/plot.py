@@ -45,15 +45,17 @@ def bag_files(run: pathlib.Path) -> list[pathlib.Path]:
 def read_topics(run: pathlib.Path, suffixes: Sequence[str]) -> dict[str, list[tuple[float, Any]]]:
     """Decoded messages per topic suffix (``/sim/odom`` matches ``/robot/sim/odom``), each
     as (log time in s, message), in log-time order."""
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     out: dict[str, list[tuple[float, Any]]] = {s: [] for s in suffixes}
     for path in bag_files(run):
-        for item in read_ros2_messages(str(path)):
-            topic = item.channel.topic
-            for suffix in suffixes:
-                if topic == suffix or topic.endswith(suffix):
-                    out[suffix].append((item.log_time_ns * 1e-9, item.ros_msg))
+        with open(path, 'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _schema, channel, message, decoded in reader.iter_decoded_messages():
+                for suffix in suffixes:
+                    if channel.topic == suffix or channel.topic.endswith(suffix):
+                        out[suffix].append((message.log_time * 1e-9, decoded))
     for messages in out.values():
         messages.sort(key=lambda m: m[0])
     return out

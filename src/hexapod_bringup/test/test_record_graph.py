@@ -79,7 +79,8 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
         load_graph('sim_baseline'), profile, overrides={'use_sim_time': True},
         node_overrides={'sim_bridge': {'mode': 'lockstep'}}, log_dir=tmp_path / 'logs',
         wall_limit_s=240.0, record=bag)
-    assert reason is None, reason
+    logs = tmp_path / 'logs'
+    assert reason is None, (reason, {p.name: p.read_text()[-1500:] for p in logs.glob('*.log')})
     assert rec.start_s is not None
     decoded = recording_from_bag(bag, rec.start_s, profile_duration(profile))
     live, again = compute_report(rec), compute_report(decoded)
@@ -87,7 +88,7 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
     for key in RECORDING_CHECK_KEYS:
         if key in ('samples', 'fell'):
             continue
-        assert again[key] == pytest.approx(live[key], abs=0.005, rel=0.05), key
+        assert again[key] == pytest.approx(live[key], abs=0.005, rel=0.05), (key, live, again)
     assert again['fell'] == live['fell']
     figures = plot_recording(bag, tmp_path / 'plots', start_s=rec.start_s)
     assert all(p.is_file() and p.stat().st_size > 10_000 for p in figures)
