@@ -84,7 +84,8 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
     assert rec.start_s is not None
     decoded = recording_from_bag(bag, rec.start_s, profile_duration(profile))
     live, again = compute_report(rec), compute_report(decoded)
-    assert abs(again['samples'] - live['samples']) <= 2
+    # The recorder keeps every sim/odom; the scenario's own subscriber may miss a few.
+    assert live['samples'] <= again['samples'] <= 1.05 * live['samples'], (live, again)
     for key in RECORDING_CHECK_KEYS:
         if key in ('samples', 'fell'):
             continue
