@@ -89,7 +89,9 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
     for key in RECORDING_CHECK_KEYS:
         if key in ('samples', 'fell'):
             continue
-        assert again[key] == pytest.approx(live[key], abs=0.005, rel=0.05), (key, live, again)
+        # 0.01: the live best-effort subscriber loses a few of the ~300 samples (the bag
+        # has them all), and each RMSE averages over a gait cycle of samples.
+        assert again[key] == pytest.approx(live[key], abs=0.01, rel=0.05), (key, live, again)
     assert again['fell'] == live['fell']
     figures = plot_recording(bag, tmp_path / 'plots', start_s=rec.start_s)
     assert all(p.is_file() and p.stat().st_size > 10_000 for p in figures)
