@@ -101,13 +101,14 @@ class Param:
 
     def _range_text(self) -> str:
         """The numeric range in words ('' when unbounded)."""
+        low, high = _bound(self.low), _bound(self.high)
         if self.low is not None and self.high is not None:
             left, right = '(' if self.open_low else '[', ')' if self.open_high else ']'
-            return f'in {left}{self.low:g}, {self.high:g}{right}'
+            return f'in {left}{low}, {high}{right}'
         if self.low is not None:
-            return f'{">" if self.open_low else ">="} {self.low:g}'
+            return f'{">" if self.open_low else ">="} {low}'
         if self.high is not None:
-            return f'{"<" if self.open_high else "<="} {self.high:g}'
+            return f'{"<" if self.open_high else "<="} {high}'
         return ''
 
     def constraints(self) -> str:
@@ -206,6 +207,13 @@ class Param:
                 math.ceil(self.high) - 1 if self.open_high else math.floor(self.high))
             desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
         return desc
+
+
+def _bound(value: float | None) -> str:
+    """A range bound as written in the table: integers whole (65536), floats short (0.1)."""
+    if value is None:
+        return ''
+    return str(int(value)) if float(value).is_integer() else f'{value:g}'
 
 
 def _render(value: Any) -> str:
