@@ -20,7 +20,7 @@ from rclpy.node import Node
 
 from hexapod_bringup.graph import GraphRunner, parse_graph
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, Level, values_of
-from hexapod_driver.emulator import DxlEmulator
+from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_policy import testing
 
 OVERLOAD = 0x20
@@ -48,18 +48,23 @@ def _wait(probe: StatusProbe, runner: GraphRunner, done, what: str) -> None:
         rclpy.spin_once(probe, timeout_sec=0.05)
         reason = runner.poll()
         assert reason is None, f'{reason} while waiting for {what}'
-        assert time.monotonic() < deadline, f'no {what} within {LIMIT_S} s'
+        assert time.monotonic() < deadline, (f'no {what} within {LIMIT_S} s', {
+            name: (status.level, status.message) for name, status in probe.latest.items()})
 
 
 @pytest.mark.timeout(300)
 def test_renamed_driver_fault_sends_the_policy_to_safe(tmp_path):
     namespace = f'/trip_{os.getpid()}'
     model = testing.save_model(testing.slice_copy_model([]), tmp_path / 'policy.onnx')
-    with DxlEmulator(range(1, 19), link=tmp_path / 'dxl') as emulator:
+    with DxlEmulator(range(1, 19), link=tmp_path / 'dxl', reboot_time_s=0.05) as emulator:
         graph = parse_graph({'name': 'trip', 'nodes': [
             {'name': 'left_bus', 'package': 'hexapod_driver', 'executable': 'driver_node',
              'params': ['hexapod_driver/driver.yaml'],
-             'overrides': {'port': str(tmp_path / 'dxl')}},
+             # The emulator answers from a Python thread of this process, as late as a
+             # loaded host schedules it: the reply timeout its own tests use.
+             'overrides': {'port': str(tmp_path / 'dxl'),
+                           'latency_timer_ms': EMULATED_LATENCY_TIMER_MS,
+                           'bus_error_window': 10}},
             {'name': 'policy_node', 'package': 'hexapod_policy', 'executable': 'policy_node',
              'params': ['hexapod_policy/policy.yaml'],
              'overrides': {'model_path': str(model), 'autostart': False}},
@@ -78,7 +83,8 @@ def test_renamed_driver_fault_sends_the_policy_to_safe(tmp_path):
             _wait(probe, runner, lambda: values_of(probe.latest[policy])['state'] == 'safe',
                   'the policy to go safe')
             reason = values_of(probe.latest[policy])['last_transition_reason']
-            assert reason.startswith(f'hardware error: {probe.prefix}left_bus: ')
+            assert reason.startswith(f'hardware error: {probe.prefix}left_bus: '), reason
+            assert 'hardware error' in reason.split('left_bus: ', 1)[1], reason  # the overload
             assert Level.of(probe.latest[bus].level) is Level.ERROR
         finally:
             codes = runner.stop()
