@@ -90,11 +90,13 @@ class Harness:
         self.t_ns = 0
 
     def close(self) -> None:
+        # The spin thread ends before the context goes: a wait set built on a shut-down
+        # context raises in that thread (a PytestUnhandledThreadExceptionWarning).
         self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
         self.node.destroy_node()
         self.probe.destroy_node()
         rclpy.shutdown(context=self.ctx)
-        self.thread.join(timeout=5.0)
 
     # --- driving ----------------------------------------------------------------------------
     def advance(self, seconds: float, cmd: Twist | None = None) -> None:
