@@ -17,6 +17,7 @@ import sys
 import pytest
 import rclpy
 import yaml
+from ament_index_python.packages import get_package_prefix
 from dynamixel_sdk import PortHandler
 from hexapod_description.params import ParameterError
 from rclpy.context import Context
@@ -221,15 +222,10 @@ def test_the_console_entry_point_returns_main_s_status(keep_signal_handlers,
     assert hexapod_driver.driver_node_entry() == 2
 
 
-def _installed_executable() -> pathlib.Path:
-    prefix = pathlib.Path(driver_node.__file__).resolve().parents[4]
-    return prefix / 'lib' / 'hexapod_driver' / 'driver_node'
-
-
 def test_installed_executable_exits_0_for_help_and_2_for_a_bad_value() -> None:
-    exe = _installed_executable()
-    if not exe.exists():
-        pytest.skip('not installed (running from the source tree)')
+    # Found as ros2 run finds it (the ament index), whichever tree the test imports from.
+    exe = pathlib.Path(get_package_prefix('hexapod_driver')) / 'lib' / 'hexapod_driver' / \
+        'driver_node'
     done = subprocess.run([sys.executable, str(exe), '--help'], capture_output=True,
                           text=True, timeout=60, env=os.environ.copy())
     assert done.returncode == 0, done.stderr
