@@ -84,8 +84,11 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
     assert rec.start_s is not None
     decoded = recording_from_bag(bag, rec.start_s, profile_duration(profile))
     live, again = compute_report(rec), compute_report(decoded)
-    # The recorder keeps every sim/odom; the scenario's own subscriber may miss a few.
-    assert live['samples'] <= again['samples'] <= 1.05 * live['samples'], (live, again)
+    # The recorder keeps every sim/odom sample (one per 20 ms step of the profile); the
+    # scenario's best-effort subscriber loses some on a loaded machine (5 % seen in CI).
+    steps = round(profile_duration(profile) / 0.02)
+    assert live['samples'] <= again['samples'] and abs(again['samples'] - steps) <= 1, \
+        (live, again)
     for key in RECORDING_CHECK_KEYS:
         if key in ('samples', 'fell'):
             continue
