@@ -27,7 +27,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from hexapod_bringup.scenario import Recording, plot_tracking
+from hexapod_bringup.scenario import Recording, StateChanges, plot_tracking
+from hexapod_description.diagnostics import values_of
 
 LOG = logging.getLogger('hexapod_bringup.plot')
 
@@ -100,17 +101,13 @@ def recording_from_bag(run: pathlib.Path, start_s: float | None = None,
         rec.append(t, cmd, (p.x, p.y, p.z),
                    (tw.linear.x, tw.linear.y, tw.angular.z, tw.angular.x, tw.angular.y),
                    1.0 - 2.0 * (q.x * q.x + q.y * q.y))
-    seen: dict[str, str] = {}
+    changes = StateChanges()
     for log_s, array in topics['/diagnostics']:
         for status in array.status:
-            state = next((kv.value for kv in status.values if kv.key == 'state'), None)
-            if state is None or seen.get(status.name) == state:
-                continue
-            seen[status.name] = state
-            reason = next((kv.value for kv in status.values
-                           if kv.key == 'last_transition_reason'), status.message)
-            rec.events.append({'t': round(log_s - start, 3), 'node': status.name,
-                               'state': state, 'reason': reason})
+            event = changes.event(log_s - start, status.name,
+                                  values_of(status), status.message)
+            if event is not None:
+                rec.events.append(event)
     return rec
 
 

@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace
+from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace, values_of
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph, \
@@ -40,6 +40,7 @@ from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph
 from hexapod_bringup.reference import run_reference
 from hexapod_bringup.plot import plot_recording, recording_from_bag
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
+                                      StateChanges,
                                       command_at, compute_report, plot_tracking,
                                       profile_duration, segment_speeds, yaw_of)
 
@@ -88,7 +89,7 @@ class ScenarioNode(Node):
         for topic in ('joint_effort_cmd', 'joint_position_cmd'):
             self.create_subscription(JointState, topic, self._on_controller_command, command_qos)
         self.create_timer(0.05, self._publish_cmd)
-        self._states: dict[str, str] = {}
+        self._states = StateChanges()
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
 
     @property
@@ -115,15 +116,12 @@ class ScenarioNode(Node):
         for status in msg.status:
             if status_namespace(status.name) != own:  # another robot on the domain
                 continue
-            values = {kv.key: kv.value for kv in status.values}
-            state = values.get('state')
-            if state is None or self._states.get(status.name) == state:
+            event = self._states.event(self.elapsed, status.name, values_of(status),
+                                       status.message)
+            if event is None:
                 continue
-            self._states[status.name] = state
-            event = {'t': round(self.elapsed, 3), 'node': status.name, 'state': state,
-                     'reason': values.get('last_transition_reason', status.message)}
             self.rec.events.append(event)
-            LOG.info('%s -> %s at t=%.2f s: %s', status.name, state, event['t'],
+            LOG.info('%s -> %s at t=%.2f s: %s', status.name, event['state'], event['t'],
                      event['reason'])
 
     def _on_controller_command(self, msg: JointState) -> None:

@@ -108,6 +108,23 @@ class Recording:
         self.up_z.append(float(up_z))
 
 
+class StateChanges:
+    """The controllers' safety-state changes in a stream of diagnostics statuses: one
+    event per status name whose ``state`` value differs from the last one seen."""
+
+    def __init__(self) -> None:
+        self._states: dict[str, str] = {}
+
+    def event(self, t: float, name: str, values: dict[str, str], message: str) -> dict | None:
+        """The event of one status at ``t`` (profile clock), or None when nothing changed."""
+        state = values.get('state')
+        if state is None or self._states.get(name) == state:
+            return None
+        self._states[name] = state
+        return {'t': round(t, 3), 'node': name, 'state': state,
+                'reason': values.get('last_transition_reason', message)}
+
+
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
     """Centred moving average along axis 0 with edge padding (same length as ``x``)."""
     if window <= 1:
