@@ -43,9 +43,13 @@ def bag_files(run: pathlib.Path) -> list[pathlib.Path]:
     return files
 
 
-def read_topics(run: pathlib.Path, suffixes: Sequence[str]) -> dict[str, list[tuple[float, Any]]]:
+def read_topics(run: pathlib.Path, suffixes: Sequence[str],
+                clock: str = 'log') -> dict[str, list[tuple[float, Any]]]:
     """Decoded messages per topic suffix (``/sim/odom`` matches ``/robot/sim/odom``), each
-    as (log time in s, message), in log-time order."""
+    as (time in s, message) in time order; ``clock`` ``'log'`` (receipt) or ``'publish'``
+    (the publisher's send time)."""
+    if clock not in ('log', 'publish'):
+        raise ValueError(f"clock must be 'log' or 'publish', not {clock!r}")
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -56,7 +60,8 @@ def read_topics(run: pathlib.Path, suffixes: Sequence[str]) -> dict[str, list[tu
             for _schema, channel, message, decoded in reader.iter_decoded_messages():
                 for suffix in suffixes:
                     if channel.topic == suffix or channel.topic.endswith(suffix):
-                        out[suffix].append((message.log_time * 1e-9, decoded))
+                        ns = message.log_time if clock == 'log' else message.publish_time
+                        out[suffix].append((ns * 1e-9, decoded))
     for messages in out.values():
         messages.sort(key=lambda m: m[0])
     return out
@@ -81,19 +86,21 @@ def recording_from_bag(run: pathlib.Path, start_s: float | None = None,
     """The run as ``run_sim`` records it live: one sample per ``sim/odom`` message from
     ``start_s`` (default: the first one) for ``duration_s``, with the latest ``cmd_vel``
     received by then, and the controllers' safety-state changes."""
-    topics = read_topics(run, ('/sim/odom', '/cmd_vel', '/diagnostics'))
+    # Send times: receipt times would pair a sample with a later command wherever the
+    # recorder lagged the bridge's topics (odometry, clock) behind the scenario's.
+    topics = read_topics(run, ('/sim/odom', '/cmd_vel'), clock='publish')
     odom, cmds = topics['/sim/odom'], topics['/cmd_vel']
     if not odom:
         raise ValueError(f'{run} has no sim/odom messages')
     start = _stamp(odom[0][1]) if start_s is None else start_s
     cmd_times = [t for t, _ in cmds]
     rec = Recording()
-    for log_s, msg in odom:
+    for sent_s, msg in odom:
         t = _stamp(msg) - start
         if t < 0.0 or (duration_s is not None and t >= duration_s):
             continue
         # The scenario answers each odometry sample with that instant's command.
-        k = bisect.bisect_left(cmd_times, log_s)
+        k = bisect.bisect_right(cmd_times, sent_s)
         k = min(k, len(cmds) - 1)
         c = cmds[k][1] if cmds else None
         cmd = (c.linear.x, c.linear.y, c.angular.z) if c is not None else (0.0, 0.0, 0.0)
@@ -102,7 +109,7 @@ def recording_from_bag(run: pathlib.Path, start_s: float | None = None,
                    (tw.linear.x, tw.linear.y, tw.angular.z, tw.angular.x, tw.angular.y),
                    1.0 - 2.0 * (q.x * q.x + q.y * q.y))
     changes = StateChanges()
-    for log_s, array in topics['/diagnostics']:
+    for log_s, array in read_topics(run, ('/diagnostics',))['/diagnostics']:
         for status in array.status:
             event = changes.event(log_s - start, status.name,
                                   values_of(status), status.message)

@@ -2,12 +2,15 @@
 
 Subscribes to each topic of ``topics`` as serialized CDR (``raw=True``: nothing is
 decoded) with the QoS its publishers offer, and hands every message, stamped with the
-node clock at receipt (sim time on ``use_sim_time``), to the writer thread of
+node clock at receipt (sim time on ``use_sim_time``) as log time and the publisher's send
+time (its system clock) as publish time, as rosbag2 does, to the writer thread of
 :class:`hexapod_bringup.recording.QueuedWriter`. The contract's topics
 (:data:`~hexapod_bringup.recording.KNOWN_TOPICS`) are subscribed at once; any other waits
-until a publisher shows its type. SIGINT/SIGTERM write what is queued and close the bag
-(``metadata.yaml``); ``bringup`` stops this node after the others, so the controllers'
-parting commands are in it.
+until a publisher shows its type. SIGINT/SIGTERM first take what is still in the
+subscriptions (until none arrived for ``drain_quiet`` s, at most ``drain_timeout`` s: a
+recorder that lags a loaded machine would otherwise lose the run's last second), then
+write what is queued and close the bag (``metadata.yaml``); ``bringup`` stops this node
+after the others, so the controllers' parting commands are in it.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import functools
 import importlib
 import pathlib
 import sys
+import time
 from typing import Any, Sequence
 
 from rclpy.node import Node
@@ -58,6 +62,10 @@ PARAMETERS = ParamTable(
               high=100_000),
         Param('discovery_period', 0.5, 'how often topics outside the contract are looked '
               'for (s)', low=0.01, high=60.0),
+        Param('drain_quiet', 0.3, 'on a stop signal, keep taking messages until none came '
+              'for this long (s)', low=0.0, high=10.0),
+        Param('drain_timeout', 3.0, 'on a stop signal, stop taking messages after this '
+              'long at most (s; bringup allows a node 5 s to exit)', low=0.0, high=60.0),
     ))
 
 
@@ -95,6 +103,9 @@ class RecorderNode(Node):
         super().__init__('recorder', **kwargs)
         p = PARAMETERS.declare(self)
         self._depth = p['subscription_depth']
+        self._drain_quiet, self._drain_timeout = p['drain_quiet'], p['drain_timeout']
+        self._drain: tuple[float, float, int] | None = None  # started, last arrival, count
+        self._drained_from = 0  # messages received when the stop signal came
         output = pathlib.Path(p['output']) if p['output'] else default_output()
         try:
             self.bag = BagWriter(
@@ -164,11 +175,38 @@ class RecorderNode(Node):
             self._infos[topic] = info
         return info
 
-    def _on_message(self, topic: str, known: KnownTopic, data: bytes) -> None:
+    def _on_message(self, topic: str, known: KnownTopic, data: bytes,
+                    info: dict[str, int]) -> None:
         now = self.get_clock().now().nanoseconds
-        self.writer.offer(self._topic_info(topic, known), bytes(data), now, known.reliable)
+        # The publisher's send time orders messages of different publishers even when
+        # this node lags: plot pairs each odometry sample with the command sent after it.
+        sent = info.get('source_timestamp') or None
+        self.writer.offer(self._topic_info(topic, known), bytes(data), now, known.reliable,
+                          publish_ns=sent)
 
     # --- status and shutdown -----------------------------------------------------------
+    def still_receiving(self, now: float | None = None) -> bool:
+        """After a stop signal: whether to keep spinning for messages still in flight.
+
+        True until none arrived for ``drain_quiet`` s, or ``drain_timeout`` s since the
+        first call; ``now`` is a monotonic time (tests pass their own).
+        """
+        now = time.monotonic() if now is None else now
+        received = self.writer.totals().received
+        if self._drain is None:
+            self._drain = (now, now, received)
+            self._drained_from = received
+        started, last, count = self._drain
+        if received != count:
+            self._drain = (started, now, received)
+            last = now
+        if now - last < self._drain_quiet and now - started < self._drain_timeout:
+            return True
+        self.get_logger().info(
+            f'after the stop signal: {received - self._drained_from} more messages taken in '
+            f'{now - started:.2f} s')
+        return False
+
     def diagnostic_status(self) -> Any:
         """Messages written and dropped, bytes, queue fill; WARN on drops, ERROR on failure."""
         totals = self.writer.totals()
@@ -215,7 +253,7 @@ class RecorderNode(Node):
 
 def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run hexapod_bringup record [--ros-args ...]``; ``--help`` exits without ROS."""
-    return run_node(PARAMETERS, RecorderNode, args)
+    return run_node(PARAMETERS, RecorderNode, args, drain=RecorderNode.still_receiving)
 
 
 if __name__ == '__main__':

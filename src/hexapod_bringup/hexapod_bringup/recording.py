@@ -333,8 +333,14 @@ class BagWriter:
         self._stream.close()
         self._mcap = self._stream = None
 
-    def write(self, topic: TopicInfo, data: bytes, log_ns: int) -> int:
-        """Append one serialized message; returns the bytes the files grew by."""
+    def write(self, topic: TopicInfo, data: bytes, log_ns: int,
+              publish_ns: int | None = None) -> int:
+        """Append one serialized message; returns the bytes the files grew by.
+
+        ``log_ns``: receipt time (the recorder's clock, sim time on ``use_sim_time``);
+        ``publish_ns``: the publisher's send time (its system clock), as rosbag2 writes
+        them; default ``log_ns``.
+        """
         if self.closed:
             raise ValueError('the bag is closed')
         before = self.bytes_written
@@ -354,7 +360,8 @@ class BagWriter:
             self._channels[topic.name] = channel
         count = self.topics.get(topic.name, (topic, 0))[1]
         self.topics[topic.name] = (topic, count + 1)
-        self._mcap.add_message(channel, log_time=log_ns, data=data, publish_time=log_ns,
+        self._mcap.add_message(channel, log_time=log_ns, data=data,
+                               publish_time=log_ns if publish_ns is None else publish_ns,
                                sequence=count)
         self.files[-1].add(log_ns)
         assert self._stream is not None
@@ -391,12 +398,13 @@ class QueuedWriter:
     :meth:`offer` never blocks: a message that finds the queue full is dropped and
     counted. Best-effort topics may use only ``1 - reliable_reserve`` of the queue, so
     when the disk falls behind they are dropped first and the reliable topics (commands,
-    diagnostics) keep the rest. ``sink(topic, data, log_ns)`` returns the bytes written;
+    diagnostics) keep the rest. ``sink(topic, data, log_ns, publish_ns)`` (as
+    :meth:`BagWriter.write`) returns the bytes written;
     an exception from it stops the writing (``error``), and later messages count as
     dropped.
     """
 
-    def __init__(self, sink: Callable[[TopicInfo, bytes, int], int], depth: int,
+    def __init__(self, sink: Callable[[TopicInfo, bytes, int, int | None], int], depth: int,
                  reliable_reserve: float = 0.25,
                  on_close: Callable[[], Any] | None = None) -> None:
         if depth < 1 or not 0.0 <= reliable_reserve < 1.0:
@@ -405,7 +413,8 @@ class QueuedWriter:
         self._on_close = on_close
         self.depth = depth
         self.best_effort_limit = max(1, int(depth * (1.0 - reliable_reserve)))
-        self._queue: collections.deque[tuple[TopicInfo, bytes, int]] = collections.deque()
+        self._queue: collections.deque[tuple[TopicInfo, bytes, int, int | None]] = \
+            collections.deque()
         self._cond = threading.Condition()
         self._closing = False
         self.counts: dict[str, TopicCounts] = {}
@@ -425,7 +434,8 @@ class QueuedWriter:
     def queued(self) -> int:
         return len(self._queue)
 
-    def offer(self, topic: TopicInfo, data: bytes, log_ns: int, reliable: bool) -> bool:
+    def offer(self, topic: TopicInfo, data: bytes, log_ns: int, reliable: bool,
+              publish_ns: int | None = None) -> bool:
         """Queue one message for the writer; False (and counted) when it was dropped."""
         with self._cond:
             counts = self._counts(topic.name)
@@ -434,7 +444,7 @@ class QueuedWriter:
             if self._closing or self.error is not None or len(self._queue) >= limit:
                 counts.dropped += 1
                 return False
-            self._queue.append((topic, data, log_ns))
+            self._queue.append((topic, data, log_ns, publish_ns))
             self.max_queued = max(self.max_queued, len(self._queue))
             self._cond.notify()
             return True
@@ -446,9 +456,9 @@ class QueuedWriter:
                     self._cond.wait()
                 if not self._queue:
                     return
-                topic, data, log_ns = self._queue.popleft()
+                topic, data, log_ns, publish_ns = self._queue.popleft()
             try:
-                written = self._sink(topic, data, log_ns)
+                written = self._sink(topic, data, log_ns, publish_ns)
             except Exception as exc:  # a full disk: stop writing, keep counting
                 LOG.error('writing %s failed, recording stops: %s', topic.name, exc)
                 with self._cond:

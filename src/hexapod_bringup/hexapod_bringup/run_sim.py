@@ -29,7 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace, values_of
@@ -82,7 +82,10 @@ class ScenarioNode(Node):
             Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.push_pub = self.create_publisher(
             Vector3, 'sim/push', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(Odometry, 'sim/odom', self._on_odom, qos_profile_sensor_data)
+        # Reliable with a deep history, as the bridge offers: the report is made of these
+        # samples, and a best-effort one lost 5-20 % of them on a loaded machine.
+        self.create_subscription(Odometry, 'sim/odom', self._on_odom,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         # Best effort: a listener that only needs to see one command must never make the
         # controller's reliable writer wait for its acknowledgements.
         command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)

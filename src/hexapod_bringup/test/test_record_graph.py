@@ -8,6 +8,9 @@ import pathlib
 import time
 
 import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
@@ -45,15 +48,27 @@ def test_the_policys_parting_zero_command_is_recorded(tmp_path: pathlib.Path):
     graph = with_recorder(load_graph('sim_policy'), bag,
                           topics=['joint_effort_cmd', 'joint_states', '/rosout'])
     runner = GraphRunner(graph, log_dir=tmp_path / 'logs')
-    runner.start()
+    rclpy.init()
+    probe = Node('record_probe')
+    commands: list[list[float]] = []
+    probe.create_subscription(
+        JointState, 'joint_effort_cmd', lambda m: commands.append(list(m.effort)),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     policy_log = tmp_path / 'logs' / 'policy_node.log'
+    runner.start()
     try:
-        assert wait_for(lambda: policy_log.exists() and '-> active' in policy_log.read_text(),
-                        180.0), policy_log.read_text()[-2000:] if policy_log.exists() else ''
-        time.sleep(1.0)  # some steps under the policy
-        assert runner.poll() is None
+        # Some steps under the policy, as seen by a subscriber of the same QoS as the
+        # recorder's (wall time alone proves nothing on a loaded machine).
+        deadline = time.monotonic() + 180.0
+        while sum(any(v != 0.0 for v in c) for c in commands) < 25:
+            rclpy.spin_once(probe, timeout_sec=0.05)
+            assert runner.poll() is None
+            assert time.monotonic() < deadline, \
+                policy_log.read_text()[-2000:] if policy_log.exists() else 'no policy log'
     finally:
         codes = runner.stop()
+        probe.destroy_node()
+        rclpy.try_shutdown()
     assert codes == {RECORDER_NAME: 0, 'policy_node': 0, 'sim_bridge': 0}, codes
     efforts = []
     with AnyReader([bag]) as reader:
@@ -84,18 +99,22 @@ def test_a_recording_decodes_to_the_figures_the_run_computed_live(tmp_path: path
     assert rec.start_s is not None
     decoded = recording_from_bag(bag, rec.start_s, profile_duration(profile))
     live, again = compute_report(rec), compute_report(decoded)
-    # One sim/odom per 20 ms step of the profile. Both sides may miss a few on a loaded
-    # machine: the scenario's best-effort subscriber (5 % seen in CI), and the recorder the
-    # last ones still in flight when the graph stops at the profile's end (up to 0.74 s of
-    # the 6 s seen under load: a known limitation, noted in the README).
+    # One sim/odom per 20 ms step of the profile. Both subscribers are reliable, and the
+    # recorder takes what is in flight before it stops; a few may be missed only where a
+    # subscriber's history (100 messages) overflowed on a loaded machine.
     steps = round(profile_duration(profile) / 0.02)
-    assert min(live['samples'], again['samples']) >= 0.8 * steps, (live, again)
+    assert min(live['samples'], again['samples']) >= 0.95 * steps, (live, again)
     for key in RECORDING_CHECK_KEYS:
         if key in ('samples', 'fell'):
             continue
-        # 0.01: the live best-effort subscriber loses a few of the ~300 samples (the bag
-        # has them all), and each RMSE averages over a gait cycle of samples.
-        assert again[key] == pytest.approx(live[key], abs=0.01, rel=0.05), (key, live, again)
+        # What was measured agrees to 0.01 (either side may lack a few samples). An RMSE
+        # also depends on which command each sample is paired with: live, the one the
+        # scenario sent for that instant; from the bag, the first one sent after the
+        # sample, which is an earlier command wherever the scenario lagged the lockstep
+        # bridge by a few steps on a loaded machine (up to 0.02 seen at a 0.3 rad/s step).
+        tolerance = 0.04 if key.endswith('_rmse') else 0.01
+        assert again[key] == pytest.approx(live[key], abs=tolerance, rel=0.05), \
+            (key, live, again)
     assert again['fell'] == live['fell']
     figures = plot_recording(bag, tmp_path / 'plots', start_s=rec.start_s)
     assert all(p.is_file() and p.stat().st_size > 10_000 for p in figures)

@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
+from rcl_interfaces.msg import Log
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
@@ -65,6 +66,8 @@ class Rig:
         self.pub_node = Node('publisher', context=self.ctx, namespace=self.ns)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.recorder)
+        self._rosout: list[bytes] = []
+        self.recorder.writer.offer = self._tap(self.recorder.writer.offer)
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -84,6 +87,18 @@ class Rig:
 
     def received(self) -> int:
         return self.recorder.writer.totals().received
+
+    def rosout_lines(self) -> list[Any]:
+        """The /rosout messages the recorder has taken so far, decoded."""
+        return [deserialize_message(data, Log) for data in list(self._rosout)]
+
+    def _tap(self, offer: Callable[..., Any]) -> Callable[..., Any]:
+        """Wrap the writer's ``offer`` to keep a copy of each /rosout message."""
+        def tapped(info: Any, data: bytes, *args: Any, **kwargs: Any) -> Any:
+            if info.name == '/rosout':
+                self._rosout.append(data)
+            return offer(info, data, *args, **kwargs)
+        return tapped
 
     def close(self) -> None:
         self._stop = True
@@ -135,16 +150,19 @@ def test_round_trip_of_every_recorded_type(tmp_path: pathlib.Path):
     """Each contract type comes back equal through rclpy, rosbags and mcap_ros2."""
     samples = _samples()
     bag = tmp_path / 'bag'
+    sent_after = time.time_ns()
     rig = Rig(bag, list(KNOWN_TOPICS))
     try:
         for topic, (msg, qos) in samples.items():
             rig.publisher(type(msg), topic, qos).publish(msg)
         rig.pub_node.get_logger().info('a line for /rosout')
-        wait_for(lambda: all(rig.recorder.writer.counts.get(rig.name(t))
-                             for t in list(samples) + ['/rosout']),
-                 what='one message on every topic')
+        # The recorder's own start-up line is on /rosout too: wait for the publisher's.
+        wait_for(lambda: all(rig.recorder.writer.counts.get(rig.name(t)) for t in samples)
+                 and any(line.name.endswith('publisher') for line in rig.rosout_lines()),
+                 what="one message on every topic and the publisher's /rosout line")
     finally:
         rig.close()
+    sent_before = time.time_ns()
     expected = {rig.name(t): m for t, (m, _q) in samples.items()}
     seen: dict[str, Any] = {}
     with AnyReader([bag]) as reader:
@@ -161,10 +179,13 @@ def test_round_trip_of_every_recorded_type(tmp_path: pathlib.Path):
     for topic, msg in expected.items():
         assert seen[topic] == msg, topic
     with open(_mcap_file(bag), 'rb') as stream:
-        decoded_topics = {channel.topic for _s, channel, _m, _d in
-                          make_reader(stream, decoder_factories=[DecoderFactory()])
-                          .iter_decoded_messages()}
-    assert set(expected) <= decoded_topics
+        decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()])
+                       .iter_decoded_messages())
+    assert set(expected) <= {channel.topic for _s, channel, _m, _d in decoded}
+    # Log time is the sim clock at receipt; publish time the publisher's system clock.
+    for _s, channel, message, _d in decoded:
+        assert sent_after <= message.publish_time <= sent_before, channel.topic
+        assert message.log_time < 10 * 10**9, channel.topic
 
 
 FIFTY_HZ_TOPICS = {
@@ -222,16 +243,55 @@ def test_sixty_seconds_at_fifty_hz_recorded_plus_dropped_equals_published(tmp_pa
     assert 59.0e9 <= last_stamp <= 60.0e9
 
 
+def _record_executable(ns: str, bag: pathlib.Path, *params: str) -> subprocess.Popen:
+    """``record`` as ``ros2 run`` starts it, recording ``cmd_vel`` in namespace ``ns``."""
+    exe = pathlib.Path(get_package_prefix('hexapod_bringup')) / 'lib' / 'hexapod_bringup' \
+        / 'record'
+    args = [str(exe), '--ros-args', '-r', f'__ns:={ns}', '-p', f'output:={bag}',
+            '-p', "topics:=['cmd_vel']"]
+    for param in params:
+        args += ['-p', param]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _twist_values(bag: pathlib.Path) -> list[float]:
+    with AnyReader([bag]) as reader:
+        return [deserialize_message(raw, Twist).linear.x for _c, _s, raw in reader.messages()]
+
+
+def test_a_stopping_recorder_first_takes_what_is_in_flight(tmp_path: pathlib.Path):
+    """Messages sent while the recorder lagged (here: it was stopped) reach the bag even
+    though the stop signal is already there when it wakes."""
+    bag = tmp_path / 'drained'
+    ns = f'/drain{os.getpid()}'
+    proc = _record_executable(ns, bag)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = Node('lagged', context=ctx, namespace=ns)
+    sent = 100
+    try:
+        pub = node.create_publisher(
+            Twist, 'cmd_vel', QoSProfile(depth=sent, reliability=ReliabilityPolicy.RELIABLE))
+        wait_for(lambda: pub.get_subscription_count() > 0, timeout=120.0, what='the recorder')
+        proc.send_signal(signal.SIGSTOP)
+        for k in range(sent):
+            pub.publish(Twist(linear=Vector3(x=float(k))))
+        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGCONT)
+        assert proc.wait(60.0) == 0  # the DDS writer resends from its own threads
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert _twist_values(bag) == [float(k) for k in range(sent)]
+
+
 def test_sigkill_leaves_a_readable_file(tmp_path: pathlib.Path):
     """The record executable, killed mid-run, leaves every completed chunk readable."""
     bag = tmp_path / 'killed'
     ns = f'/kill{os.getpid()}'
-    exe = pathlib.Path(get_package_prefix('hexapod_bringup')) / 'lib' / 'hexapod_bringup' \
-        / 'record'
-    proc = subprocess.Popen([str(exe), '--ros-args', '-r', f'__ns:={ns}',
-                             '-p', f'output:={bag}', '-p', 'chunk_size:=2048',
-                             '-p', "topics:=['cmd_vel']"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = _record_executable(ns, bag, 'chunk_size:=2048')
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = Node('killer', context=ctx, namespace=ns)

@@ -93,7 +93,7 @@ def test_queue_drops_best_effort_first_and_counts_everything():
     release = threading.Event()
     written: list[bytes] = []
 
-    def slow_sink(_topic: TopicInfo, data: bytes, _log_ns: int) -> int:
+    def slow_sink(_topic: TopicInfo, data: bytes, _log_ns: int, _publish_ns: int | None) -> int:
         release.wait()
         written.append(data)
         return len(data)
@@ -118,7 +118,7 @@ def test_queue_drops_best_effort_first_and_counts_everything():
 
 
 def test_a_failing_sink_stops_writing_and_counts_the_rest():
-    def broken(_topic: TopicInfo, _data: bytes, _log_ns: int) -> int:
+    def broken(_topic: TopicInfo, _data: bytes, _log_ns: int, _publish_ns: int | None) -> int:
         raise OSError(28, 'No space left on device')
 
     writer = QueuedWriter(broken, depth=100)

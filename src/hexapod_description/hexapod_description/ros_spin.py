@@ -20,6 +20,8 @@ from hexapod_description import realtime
 
 #: How long one wait for work lasts before the stop flag is read again (s).
 SPIN_TIMEOUT_S = 0.1
+#: The same while a stopping node drains its subscriptions (s).
+DRAIN_SPIN_TIMEOUT_S = 0.02
 
 
 #: What :func:`init_without_signal_handlers` applied of ``HEXAPOD_REALTIME`` (logged by
@@ -79,10 +81,15 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
     return received
 
 
-def spin_until_signal(node: Any, received: list[int]) -> None:
+def spin_until_signal(node: Any, received: list[int],
+                      drain: Callable[[Any], bool] | None = None) -> None:
     """Spin ``node`` on a single-threaded executor until ``received`` holds a signal or
     the context is shut down from elsewhere; either way it returns, for the caller's
-    teardown. (No KeyboardInterrupt can come: the handlers above only fill the list.)"""
+    teardown. (No KeyboardInterrupt can come: the handlers above only fill the list.)
+
+    ``drain``: after a signal, spinning goes on while ``drain(node)`` is true, so a node
+    that must not lose what is already in its subscriptions (the recorder) takes it.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
@@ -96,6 +103,8 @@ def spin_until_signal(node: Any, received: list[int]) -> None:
     try:
         while not received and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        while drain is not None and rclpy.ok() and drain(node):
+            executor.spin_once(timeout_sec=DRAIN_SPIN_TIMEOUT_S)
     except ExternalShutdownException:
         pass
 
@@ -112,7 +121,8 @@ class StartupError(Exception):
 
 def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = None,
              start: Callable[[Any], None] | None = None,
-             refuse: tuple[type[Exception], ...] = ()) -> int:
+             refuse: tuple[type[Exception], ...] = (),
+             drain: Callable[[Any], bool] | None = None) -> int:
     """The ``main()`` of every node: ``--help``, init, build, spin, teardown, exit status.
 
     Args:
@@ -123,6 +133,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
         args: a full argv (program name first), default ``sys.argv``.
         start: called with the node before spinning (e.g. lifecycle autostart).
         refuse: further exception types that are a refusal to start (a bad model file).
+        drain: see :func:`spin_until_signal`.
     """
     import rclpy
     from rclpy.utilities import remove_ros_args
@@ -152,7 +163,7 @@ def run_node(table: Any, build: Callable[[], Any], args: Sequence[str] | None = 
         node = build()
         if start is not None:
             start(node)
-        spin_until_signal(node, received)
+        spin_until_signal(node, received, drain)
     except refusals as exc:
         logger.fatal(f'refusing to start: {exc}')
         status = EXIT_REFUSED

@@ -92,4 +92,6 @@ def spin_until(probe: Probe, runner: GraphRunner, done: Callable[[], bool],
         rclpy.spin_once(probe, timeout_sec=0.02)
         reason = runner.poll()
         assert reason is None, f'{reason} while waiting for {what}'
-        assert time.monotonic() < deadline, f'no {what} within {limit_s} s'
+        assert time.monotonic() < deadline, \
+            f'no {what} within {limit_s} s; last policy statuses: ' \
+            f'{[m for _t, m in probe.policy_status[-5:]]}'

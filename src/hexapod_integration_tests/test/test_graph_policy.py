@@ -74,8 +74,11 @@ def test_sim_bridge_death_sends_the_policy_to_safe(tmp_path) -> None:
     # so that the node reaches active before the bridge is killed (the default of 3
     # periods is exercised by the policy package's sim-time tests).
     nodes['policy_node']['stale_periods'] = 10.0
+    # Active at the first fresh inputs: a second of them without a hiccup can take long on
+    # a loaded machine, and what is tested here is the bridge's death, not the start.
+    nodes['policy_node']['autostart_steady_s'] = 0.0
     with running_graph('sim_policy', nodes, tmp_path) as (runner, probe):
-        spin_until(probe, runner, lambda: probe.state() == 'active', 30.0, 'active state')
+        spin_until(probe, runner, lambda: probe.state() == 'active', 60.0, 'active state')
         os.killpg(runner.pids()['sim_bridge'], signal.SIGKILL)
         # Not spin_until: its graph check would (rightly) report the dead bridge.
         deadline = time.monotonic() + 5.0
