@@ -55,6 +55,8 @@ from hexapod_sim_bridge.video import VideoUnavailableError
 MODES = ('realtime', 'lockstep')
 #: Suffixes of the video files the bridge can write (VideoRecorder).
 VIDEO_SUFFIXES = ('.gif', '.mp4')
+#: History of ``sim/odom`` (design.md: reliable, depth 100).
+ODOM_DEPTH = 100
 
 _DXL_POSITION_UNIT = 2.0 * math.pi / 4096.0        # Present Position, 4096 per turn
 _DXL_VELOCITY_UNIT = 0.229 * 2.0 * math.pi / 60.0  # Present Velocity, 0.229 rpm
@@ -252,7 +254,9 @@ class SimBridgeNode(Node):
         self._pub_joints = self.create_publisher(JointState, 'joint_states',
                                                  qos_profile_sensor_data)
         self._pub_imu = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
-        self._pub_odom = self.create_publisher(Odometry, 'sim/odom', 10)
+        # A deep history: the evaluators' and the recorder's reliable subscriptions then
+        # recover every sample they were late for on a loaded machine (depth 10 lost some).
+        self._pub_odom = self.create_publisher(Odometry, 'sim/odom', ODOM_DEPTH)
         # Sim time on the stamps and on /clock in lockstep, and in realtime when this node
         # has use_sim_time (the bridge is then the graph's clock); else wall-clock stamps.
         self.sim_clock = self.mode == 'lockstep' or bool(
