@@ -173,6 +173,8 @@ class RecorderNode(Node):
             info = TopicInfo(topic, known.type, message_definition(known.type, read_msg_file),
                              qos_yaml(offered or [contract_qos(known)]))
             self._infos[topic] = info
+            # At once, not at the next second: run_sim starts its profile on this news.
+            self._publish_diagnostics()
         return info
 
     def _on_message(self, topic: str, known: KnownTopic, data: bytes,
@@ -223,7 +225,9 @@ class RecorderNode(Node):
             self._warned_drops = totals.dropped
         values = {
             'output': str(self.bag.directory), 'files': len(self.bag.files),
-            'topics_subscribed': len(self._subscribed), 'messages_received': totals.received,
+            'topics_subscribed': len(self._subscribed),
+            'topics_recorded': ','.join(sorted(self._infos)),
+            'messages_received': totals.received,
             'messages_written': totals.written, 'messages_dropped': totals.dropped,
             'bytes_written': self.writer.bytes_written, 'queue_depth': self.writer.queued,
             'queue_depth_max': self.writer.max_queued, 'queue_capacity': self.writer.depth,

@@ -13,9 +13,11 @@ and, per segment, the mean speeds of both: the difference is what the ROS layer 
 from __future__ import annotations
 
 import argparse
+import bisect
 import dataclasses
 import json
 import logging
+import math
 import os
 import pathlib
 import shutil
@@ -35,8 +37,8 @@ from sensor_msgs.msg import JointState
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace, values_of
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
-from hexapod_bringup.graph import GraphError, GraphRunner, GraphSpec, load_graph, \
-    with_recorder
+from hexapod_bringup.graph import RECORDER_NAME, GraphError, GraphRunner, GraphSpec, \
+    load_graph, with_recorder
 from hexapod_bringup.reference import run_reference
 from hexapod_bringup.plot import plot_recording, recording_from_bag
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
@@ -55,6 +57,10 @@ def shipped_policy() -> pathlib.Path | None:
     return pathlib.Path(str(path)) if path.is_file() else None
 
 
+#: The graph's control period (s): one odometry sample per step (design.md, 50 Hz).
+CONTROL_PERIOD_S = 0.02
+
+
 class ScenarioNode(Node):
     """Publishes the profile's command in sim time and records the ground truth.
 
@@ -62,14 +68,18 @@ class ScenarioNode(Node):
     controller's first command: a controller that is still loading (an ONNX policy takes
     a while on a busy machine) must not lose the first segment to the bridge's hold.
     Safety-state changes on ``diagnostics`` (a status with a ``state`` value, as
-    policy_node's) go to ``rec.events``, so a run that stood still says why.
+    policy_node's) go to ``rec.events``, so a run that stood still says why. With
+    ``wait_for_recorder`` it does not start either before the recorder says (on
+    ``/diagnostics``) that it has recorded ``sim/odom``: a lockstep bridge runs seconds of
+    sim time while it is still discovering the recorder.
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None,
-                 operator: HeadingHold | None = None) -> None:
+                 operator: HeadingHold | None = None, wait_for_recorder: bool = False) -> None:
         super().__init__('scenario')
         self.profile = profile
+        self.recorder_ready = not wait_for_recorder
         self.settle_s = settle_s
         self.until = until
         self.operator = operator
@@ -82,10 +92,16 @@ class ScenarioNode(Node):
             Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.push_pub = self.create_publisher(
             Vector3, 'sim/push', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        # Reliable with a deep history, as the bridge offers: the report is made of these
-        # samples, and a best-effort one lost 5-20 % of them on a loaded machine.
-        self.create_subscription(Odometry, 'sim/odom', self._on_odom,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        #: (sim time it was decided at, command) of every command sent
+        self._sent: list[tuple[float, tuple[float, float, float]]] = []
+        # Two subscriptions to the odometry. The latest sample alone times the commands
+        # (an operator answers what it sees now, never a backlog). Every sample goes into
+        # the report: reliable with a deep history, as the bridge offers (a best-effort one
+        # lost 5-20 % of them on a loaded machine), and it may lag the latest by seconds.
+        self.create_subscription(Odometry, 'sim/odom', self._on_latest_odom,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.create_subscription(Odometry, 'sim/odom', self._on_odom_sample,
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         # Best effort: a listener that only needs to see one command must never make the
         # controller's reliable writer wait for its acknowledgements.
         command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -106,7 +122,15 @@ class ScenarioNode(Node):
         """The profile is over, or ``until`` (a goal reached, a fall) ended it early."""
         if self.elapsed >= profile_duration(self.profile):
             return True
+        return self._ended_early()
+
+    def _ended_early(self) -> bool:
         return self.until is not None and len(self.rec.t) > 0 and self.until(self.rec)
+
+    def recorded_all(self) -> bool:
+        """The report holds the profile's last step (or ``until`` ended it)."""
+        last_step = profile_duration(self.profile) - 1.5 * CONTROL_PERIOD_S
+        return bool(self.rec.t) and self.rec.t[-1] >= last_step or self._ended_early()
 
     def push(self, dvx: float, dvy: float) -> None:
         """Kick the simulated torso (sim_bridge's evaluation-only ``sim/push``)."""
@@ -119,6 +143,9 @@ class ScenarioNode(Node):
         for status in msg.status:
             if status_namespace(status.name) != own:  # another robot on the domain
                 continue
+            if status.name.endswith(f'{RECORDER_NAME}: recording'):
+                recorded = values_of(status).get('topics_recorded', '').split(',')
+                self.recorder_ready |= self.resolve_topic_name('sim/odom') in recorded
             event = self._states.event(self.elapsed, status.name, values_of(status),
                                        status.message)
             if event is None:
@@ -130,26 +157,31 @@ class ScenarioNode(Node):
     def _on_controller_command(self, msg: JointState) -> None:
         self.controller_seen = True
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_latest_odom(self, msg: Odometry) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self.t0 is None and self.controller_seen:
+        if self.t0 is None and self.controller_seen and self.recorder_ready:
             self.t0 = stamp + self.settle_s
             self.rec.start_s = self.t0
         self.sim_now = stamp
         q = msg.pose.pose.orientation
-        p = msg.pose.pose.position
-        self._y_yaw = (p.y, yaw_of((q.w, q.x, q.y, q.z)))
+        self._y_yaw = (msg.pose.pose.position.y, yaw_of((q.w, q.x, q.y, q.z)))
         # Also once per sim step: faster than real time (lockstep) a wall-clock rate alone
         # would let the controllers' 0.5 s (sim time) cmd_vel timeout fire between messages.
         self._publish_cmd()
+
+    def _on_odom_sample(self, msg: Odometry) -> None:
         if self.t0 is None:
             return
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         t = stamp - self.t0
-        if t < 0.0 or self.done():
+        if t < 0.0 or t >= profile_duration(self.profile) or self._ended_early():
             return
-        tw = msg.twist.twist
+        # The command in effect: the last one decided at or before this sample's time.
+        k = bisect.bisect_right([s for s, _c in self._sent], stamp) - 1
+        command = self._sent[k][1] if k >= 0 else self._command(t)
+        q, p, tw = msg.pose.pose.orientation, msg.pose.pose.position, msg.twist.twist
         up_z = 1.0 - 2.0 * (q.x * q.x + q.y * q.y)
-        self.rec.append(t, self._command(t), (p.x, p.y, p.z),
+        self.rec.append(t, command, (p.x, p.y, p.z),
                         (tw.linear.x, tw.linear.y, tw.angular.z, tw.angular.x, tw.angular.y),
                         up_z)
 
@@ -160,6 +192,8 @@ class ScenarioNode(Node):
 
     def _publish_cmd(self) -> None:
         vx, vy, wz = self._command(self.elapsed) if self.elapsed >= 0 else (0, 0, 0)
+        if self.elapsed >= 0 and (not self._sent or self._sent[-1][0] < self.sim_now):
+            self._sent.append((self.sim_now, (vx, vy, wz)))
         msg = Twist()
         msg.linear.x, msg.linear.y, msg.angular.z = float(vx), float(vy), float(wz)
         self.cmd_pub.publish(msg)
@@ -188,13 +222,20 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     runner = GraphRunner(graph, overrides=overrides, node_overrides=node_overrides,
                          log_dir=log_dir)
     rclpy.init()
-    scenario = ScenarioNode(profile=profile, until=until, operator=operator)
+    scenario = ScenarioNode(profile=profile, until=until, operator=operator,
+                            wait_for_recorder=record is not None)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s
     try:
         runner.start()
-        while rclpy.ok() and not scenario.done():
+        # Past the profile's end, the report's subscription may still be taking the last
+        # samples (it lags the latest one on a loaded machine): a few seconds for them.
+        caught_up_by = math.inf
+        while rclpy.ok() and not (scenario.done() and (
+                scenario.recorded_all() or time.monotonic() > caught_up_by)):
+            if scenario.done() and caught_up_by == math.inf:
+                caught_up_by = time.monotonic() + 5.0
             rclpy.spin_once(scenario, timeout_sec=0.02)
             while pending and scenario.elapsed >= pending[0][0]:
                 pending.pop(0)[1](scenario)
