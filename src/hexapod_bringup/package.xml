@@ -13,6 +13,7 @@
   <exec_depend>hexapod_rtmg</exec_depend>
   <exec_depend>hexapod_driver</exec_depend>
   <exec_depend>hexapod_imu</exec_depend>
+  <exec_depend>hexapod_hil</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -51,6 +51,10 @@ class NodeSpec:
     #: Stopped only once every other node has exited (a recorder that must see the
     #: controllers' parting commands).
     stop_last: bool = False
+    #: Names of this node's parameters that hold paths (a serial port a simulator creates):
+    #: the node starts only once each exists, made after the graph started (not a link
+    #: left by an earlier run), within :data:`WAIT_FOR_TIMEOUT_S`.
+    wait_for: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,6 +87,7 @@ def parse_graph(data: Mapping[str, Any], source: str = '<graph>') -> GraphSpec:
         fields['args'] = tuple(str(a) for a in fields.get('args', ()))
         fields['overrides'] = dict(fields.get('overrides') or {})
         fields['realtime'] = str(fields.get('realtime') or '')
+        fields['wait_for'] = tuple(str(a) for a in fields.get('wait_for', ()))
         node = NodeSpec(**fields)
         try:
             RealtimeSettings.parse(node.realtime)
@@ -97,6 +102,11 @@ def parse_graph(data: Mapping[str, Any], source: str = '<graph>') -> GraphSpec:
     env = {str(k): str(v) for k, v in (data.get('env') or {}).items()}
     return GraphSpec(name=str(data.get('name', source)), nodes=tuple(nodes), env=env)
 
+
+#: How long a node's ``wait_for`` paths may take to appear (s).
+WAIT_FOR_TIMEOUT_S = 60.0
+#: A ``wait_for`` path older than the graph's start by more than this is stale (s).
+_FRESH_SLACK_S = 0.5
 
 #: The recorder ``with_recorder`` adds (``ros2 run hexapod_bringup record``).
 RECORDER_NAME = 'recorder'
@@ -255,10 +265,37 @@ class GraphRunner:
             n.name: node_command(n, self.namespace,
                                  {**self.overrides, **self.node_overrides.get(n.name, {})})
             for n in self.graph.nodes}
+        started = time.time()
         for spec in self.graph.nodes:
+            self._wait_for(spec, started)
             argv, log_file = commands[spec.name], self._log_file(spec)
             self._running[spec.name] = _Running(spec, argv, self._spawn(spec, argv, log_file),
                                                 log_file)
+
+    def _wait_for(self, spec: NodeSpec, started: float) -> None:
+        """Block until the paths of ``spec.wait_for`` exist and are fresh, or raise."""
+        if not spec.wait_for:
+            return
+        values = node_parameters(spec, {**self.overrides,
+                                        **self.node_overrides.get(spec.name, {})})
+        paths = [pathlib.Path(str(values.get(name, ''))) for name in spec.wait_for]
+        deadline = self._clock() + WAIT_FOR_TIMEOUT_S
+
+        def fresh(path: pathlib.Path) -> bool:
+            try:
+                return path.lstat().st_mtime >= started - _FRESH_SLACK_S
+            except OSError:
+                return False
+
+        while not all(fresh(p) for p in paths):
+            failure = self.poll()
+            if failure is not None:
+                raise GraphError(f'{failure} while {spec.name} waited for '
+                                 f'{[str(p) for p in paths]}')
+            if self._clock() > deadline:
+                raise GraphError(f'node {spec.name}: {[str(p) for p in paths]} did not appear '
+                                 f'within {WAIT_FOR_TIMEOUT_S:.0f} s')
+            time.sleep(0.05)
 
     def poll(self) -> str | None:
         """Check the children once; respawn where allowed. Returns a stop reason or None."""

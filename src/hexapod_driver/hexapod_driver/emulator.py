@@ -272,13 +272,22 @@ class EmulatorStats:
 
 
 class DxlEmulator:
-    """The emulated bus on a pty; serve it on a thread with :meth:`start`."""
+    """The emulated bus on a pty; serve it on a thread with :meth:`start`.
+
+    ``pace`` delays every reply as a real bus would: the instruction's and the reply's
+    bytes at 10 bits each at ``baud``, plus ``usb_latency_s`` (the adapter's latency
+    timer) once per instruction. A subclass may set :attr:`servo_class` to servos whose
+    present values come from elsewhere (a physics engine, ``hexapod_hil``).
+    """
+
+    #: The class of the emulated servos (constructed as ``EmulatedServo`` is).
+    servo_class: type[EmulatedServo] = EmulatedServo
 
     def __init__(self, ids: Iterable[int] = range(1, 19),
                  model: ServoModel | str = 'XM430-W350', *, firmware: int = CURRENT_FIRMWARE,
                  baud: int = 1_000_000, faults: FaultConfig | None = None,
                  hardware_errors: Mapping[int, int] | None = None, seed: int = 0,
-                 reboot_time_s: float = 0.2, pace: bool = False,
+                 reboot_time_s: float = 0.2, pace: bool = False, usb_latency_s: float = 0.0,
                  link: str | os.PathLike | None = None,
                  path_file: str | os.PathLike | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -294,11 +303,14 @@ class DxlEmulator:
         for dxl_id in ids:
             if not 0 <= dxl_id <= p.MAX_ID or dxl_id in self.servos:
                 raise ValueError(f'invalid or duplicate servo ID {dxl_id}')
-            self.servos[dxl_id] = EmulatedServo(dxl_id, model, firmware, baud_value)
+            self.servos[dxl_id] = self.servo_class(dxl_id, model, firmware, baud_value)
         self.faults = (faults or FaultConfig()).validate()
         self.stats = EmulatorStats()
         self.reboot_time_s = reboot_time_s
         self.pace = pace
+        if not 0.0 <= usb_latency_s <= 0.1:
+            raise ValueError(f'usb_latency_s must be in [0, 0.1] s, got {usb_latency_s}')
+        self.usb_latency_s = usb_latency_s
         self.link = pathlib.Path(link) if link else None
         self.path_file = pathlib.Path(path_file) if path_file else None
         self._clock = clock
@@ -430,14 +442,15 @@ class DxlEmulator:
                 if buffer and not packets and now - last_rx > RX_STALE_S:
                     buffer.clear()
                 for packet in packets:
-                    self._dispatch(packet)
+                    self._dispatch(packet, now)
             with self._lock:
                 dt = now - last_tick
                 last_tick = now
                 for servo in self.servos.values():
                     servo.tick(now, dt)
 
-    def _dispatch(self, packet: p.Packet) -> None:
+    def _dispatch(self, packet: p.Packet, received: float | None = None) -> None:
+        """Answer one instruction; paced replies are timed from ``received``."""
         if packet.is_status:
             return
         with self._lock:
@@ -447,6 +460,15 @@ class DxlEmulator:
             self.stats.instructions[name] = self.stats.instructions.get(name, 0) + 1
             replies = self._handle(packet, self._clock())
             faults = self.faults
+        if self.pace and replies:
+            # The instruction's own wire time and one latency-timer flush come before the
+            # first reply; the rest follow back to back, as on the wire.
+            wire = (len(p.build_instruction(packet.id, packet.instruction, packet.params))
+                    * 10.0 / self.baud)
+            spent = self._clock() - (received if received is not None else self._clock())
+            first, rest = replies[0]
+            replies = [(max(0.0, first + wire + self.usb_latency_s - spent), rest),
+                       *replies[1:]]
         for delay, reply in replies:
             self._send(reply, delay + faults.delay_s, faults)
 
@@ -642,6 +664,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='ignore Fast Sync Read (firmware older than v45)')
     parser.add_argument('--pace', action='store_true',
                         help='delay replies by their wire time at --baud')
+    parser.add_argument('--usb-latency-ms', type=float, default=0.0,
+                        help='with --pace: the USB latency timer added once per reply (ms)')
     parser.add_argument('--reboot-time', type=float, default=0.2,
                         help='seconds a servo is silent after a reboot')
     parser.add_argument('--seed', type=int, default=0, help='seed of the fault RNG')
@@ -666,7 +690,8 @@ def main(args: Sequence[str] | None = None) -> int:
                                baud=opts.baud, faults=faults,
                                hardware_errors=dict(opts.hardware_error), seed=opts.seed,
                                reboot_time_s=opts.reboot_time, pace=opts.pace,
-                               link=opts.link, path_file=opts.path_file)
+                               usb_latency_s=opts.usb_latency_ms / 1000.0, link=opts.link,
+                               path_file=opts.path_file)
     except ValueError as exc:
         LOG.error('%s', exc)
         return 2

@@ -70,6 +70,7 @@ NOT_IMPORTED = {
     'hexapod_bringup': {
         'hexapod_driver': 'the robot graphs (config/robot*.yaml) start its driver_node',
         'hexapod_imu': 'the robot graphs (config/robot*.yaml) start its imu_node',
+        'hexapod_hil': 'the hil graph (config/hil.yaml) starts its hil_sim',
     },
     'hexapod_driver': {
         'lifecycle_msgs': 'driver_node is an rclpy.lifecycle node: its lifecycle '

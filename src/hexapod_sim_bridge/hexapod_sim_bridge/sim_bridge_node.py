@@ -49,7 +49,8 @@ from hexapod_description.params import COVARIANCE_RULE, Param, ParameterError, P
     covariance3x3, diagonal3x3
 from hexapod_description.ros_spin import StartupError, run_node
 from hexapod_sim_bridge.sensors import SensorConfig
-from hexapod_sim_bridge.sim_core import ModelLoadError, PhysicsConfig, SimConfig, SimCore
+from hexapod_sim_bridge.sim_core import (GroundTruth, ModelLoadError, PhysicsConfig, SimConfig,
+                                         SimCore)
 from hexapod_sim_bridge.video import VideoUnavailableError
 
 MODES = ('realtime', 'lockstep')
@@ -199,7 +200,6 @@ def _set_vector(target, xyz) -> None:
 def sim_config(p: Mapping[str, Any]) -> SimConfig:
     """The :class:`SimConfig` of a full parameter mapping (the node's, or a no-ROS run's)."""
     sensor_names = {f.name for f in fields(SensorConfig)}
-    physics_names = {f.name for f in fields(PhysicsConfig)}
     return SimConfig(
         scene=p['scene'], rough_height=p['rough_height'], terrain_seed=p['terrain_seed'],
         control_period=p['control_period'], kp=p['kp'], kd=p['kd'],
@@ -208,7 +208,34 @@ def sim_config(p: Mapping[str, Any]) -> SimConfig:
         hold_home_until_command=p['hold_home_until_command'],
         torque_speed_envelope=p['torque_speed_envelope'],
         sensors=SensorConfig(**{n: p[f'sensors.{n}'] for n in sensor_names}),
-        physics=PhysicsConfig(**{n: float(p[f'physics.{n}']) for n in physics_names}))
+        physics=physics_config(p))
+
+
+def physics_config(p: Mapping[str, Any]) -> PhysicsConfig:
+    """The :class:`PhysicsConfig` of the ``physics.*`` values of a parameter mapping (the
+    bridge's, or another simulator's that declares the same :data:`PHYSICS_PARAMETERS`)."""
+    return PhysicsConfig(**{f.name: float(p[f'physics.{f.name}'])
+                            for f in fields(PhysicsConfig)})
+
+
+#: The ``physics.*`` parameters, for another node that simulates the same robot.
+PHYSICS_PARAMETERS = tuple(PARAMETERS[name] for name in PARAMETERS.names
+                           if name.startswith('physics.'))
+
+
+def odometry_msg(truth: GroundTruth, stamp: TimeMsg, frame_id: str,
+                 child_frame_id: str) -> Odometry:
+    """``sim/odom`` of a ground truth: pose in ``frame_id``, twist in ``child_frame_id``
+    (the torso, as nav_msgs/Odometry specifies); covariances 0 (exact)."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    _set_vector(msg.pose.pose.position, truth.position)
+    _set_quaternion(msg.pose.pose.orientation, truth.orientation)
+    _set_vector(msg.twist.twist.linear, truth.linear_velocity_body)
+    _set_vector(msg.twist.twist.angular, truth.angular_velocity_body)
+    return msg
 
 
 class SimBridgeNode(Node):
@@ -332,17 +359,7 @@ class SimBridgeNode(Node):
         return msg
 
     def _odom_msg(self, stamp: TimeMsg) -> Odometry:
-        truth = self.core.ground_truth()
-        msg = Odometry()
-        msg.header.stamp = stamp
-        msg.header.frame_id = self.frames[1]
-        msg.child_frame_id = self.frames[2]
-        _set_vector(msg.pose.pose.position, truth.position)
-        _set_quaternion(msg.pose.pose.orientation, truth.orientation)
-        # nav_msgs/Odometry: the twist is expressed in child_frame_id (the torso).
-        _set_vector(msg.twist.twist.linear, truth.linear_velocity_body)
-        _set_vector(msg.twist.twist.angular, truth.angular_velocity_body)
-        return msg
+        return odometry_msg(self.core.ground_truth(), stamp, self.frames[1], self.frames[2])
 
     # --- commands -----------------------------------------------------------------------
 

@@ -1,0 +1,30 @@
+# Hardware in the loop: the robot graph (config/robot.yaml) unchanged but for its two
+# port paths, with hil_sim (MuJoCo behind an emulated Dynamixel bus and an emulated EBIMU,
+# each on a pty) in place of the hardware. hil_sim comes first so it stops last: the
+# driver's torque off and the policy's parting zero reach the emulated servos.
+name: hil
+nodes:
+  - name: hil_sim
+    package: hexapod_hil
+    executable: hil_sim
+    params: [hexapod_hil/hil_sim.yaml]
+  - name: driver_node
+    package: hexapod_driver
+    executable: driver_node
+    params: [hexapod_driver/driver.yaml]
+    overrides: {port: /tmp/hexapod_hil/dxl}
+    # Configure opens the port once: start only when hil_sim's link is there.
+    wait_for: [port]
+    realtime: priority=85,cpus=2,lock_memory=1,gc=freeze
+  - name: imu_node
+    package: hexapod_imu
+    executable: imu_node
+    params: [hexapod_imu/imu.yaml]
+    overrides: {port: /tmp/hexapod_hil/ebimu}
+    wait_for: [port]
+    realtime: priority=75,cpus=2,lock_memory=1,gc=freeze
+  - name: policy_node
+    package: hexapod_policy
+    executable: policy_node
+    params: [hexapod_policy/policy.yaml]
+    realtime: priority=80,cpus=3,lock_memory=1,gc=freeze

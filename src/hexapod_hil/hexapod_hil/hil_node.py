@@ -1,0 +1,175 @@
+"""``hil_sim``: the thin ROS face of :class:`~hexapod_hil.hil_core.HilSim`.
+
+The simulator itself talks to the robot graph only through its two serial lines (the
+Dynamixel bus and the EBIMU, each on a pty behind a stable link). This node adds what
+an evaluation needs beside them: ``sim/odom`` (the torso's ground truth, wall-clock
+stamps, reliable, depth 10, like the sim bridge's; evaluation only), ``/diagnostics``
+(status ``hil_sim: simulation``, kind ``mujoco``, with what the emulated servos hold, so
+a test reads Torque Enable and Goal Current from the emulator's side), and two
+run-time parameters that inject faults: ``faults.missing_ids`` (servos that stop
+answering) and ``faults.imu_unplugged`` (the EBIMU's cable pulled).
+
+Parameters: :data:`PARAMETERS`; ``main`` is ``run_node``'s (exit 0 on a stop, 2 when
+start-up is refused, 1 on any other failure).
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+from typing import Any, Sequence
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from hexapod_description.diagnostics import KIND_MUJOCO, DiagnosticsPublisher, Level, \
+    hardware_id
+from hexapod_description.params import Param, ParamTable
+from hexapod_description.ros_spin import StartupError, run_node
+from hexapod_driver.emulator import parse_ids
+from hexapod_driver.joint_map import JointMapError, load_joint_map
+from hexapod_driver.protocol import BAUD_RATE_VALUES
+from hexapod_driver.units import UnitsError, get_model
+from hexapod_hil.hil_core import HilConfig, HilError, HilSim
+from hexapod_sim_bridge.sim_bridge_node import PHYSICS_PARAMETERS, odometry_msg, \
+    physics_config
+from hexapod_sim_bridge.sim_core import ModelLoadError
+
+
+def _id_list(value: str) -> str:
+    """A :attr:`Param.check`: '' or IDs as the emulator's CLI takes them ('7', '1,5-7')."""
+    if value.strip():
+        parse_ids(value)
+    return value
+
+
+def _ids(value: str) -> list[int]:
+    return parse_ids(value) if value.strip() else []
+
+
+PARAMETERS = ParamTable(
+    node='hil_sim', package='hexapod_hil', executable='hil_sim',
+    summary='MuJoCo behind an emulated Dynamixel bus and an emulated EBIMU, each on a pty:\n'
+            'driver_node and imu_node open the links with their robot configuration.\n'
+            'Publishes sim/odom (ground truth) and /diagnostics; faults.* inject faults.',
+    params=(
+        Param('dxl_link', '/tmp/hexapod_hil/dxl', 'symlink to the Dynamixel bus pty '
+              '(driver_node port)'),
+        Param('imu_link', '/tmp/hexapod_hil/ebimu', 'symlink to the EBIMU pty (imu_node '
+              'port)'),
+        Param('scene', 'flat', 'scene name (flat, rough, stairs_down, stairs_up) or an MJCF '
+              'path'),
+        Param('rough_height', 0.03, 'peak-to-valley height of the rough heightfield (m)',
+              low=0.0, high=0.2),
+        Param('terrain_seed', 0, 'seed of the rough heightfield', low=0),
+        Param('baud_rate', 1_000_000, 'the servos\' baud rate: replies are paced at it '
+              '(bit/s)', choices=tuple(sorted(BAUD_RATE_VALUES.values()))),
+        Param('usb_latency_ms', 1.0, 'USB latency timer of the adapter, once per reply (ms)',
+              low=0.0, high=100.0),
+        Param('servo_model', 'XM430-W350', 'servo model of the driver\'s units table'),
+        Param('joint_map_file', '', 'joint map YAML ("" = the driver\'s shipped one)'),
+        Param('torque_speed_envelope', True, 'limit each physics step\'s torque by the '
+              'servo torque-speed envelope'),
+        Param('imu_axis_remap', ['x', '-y', '-z'], 'how the EBIMU is mounted: sensor axis '
+              'of REP-103 x, y, z (imu_node axis_remap)', length=3),
+        Param('sensors.seed', 0, 'seed of the IMU noise and bias draws', low=0),
+        *PHYSICS_PARAMETERS,
+        Param('odom_rate', 50.0, 'sim/odom rate (Hz, wall clock)', low=1.0, high=500.0),
+        Param('odom_frame_id', 'odom', 'frame_id of sim/odom'),
+        Param('base_frame_id', 'base_link', 'child_frame_id of sim/odom'),
+        Param('diagnostics_period', 1.0, 'diagnostics period (wall s)', low=0.01,
+              high=60.0),
+        Param('faults.missing_ids', '', 'servo IDs that do not answer, e.g. 7 or 1,5-7 '
+              '("" = none)', check=_id_list, rule="'' or IDs like 1,5-7", read_only=False),
+        Param('faults.imu_unplugged', False, 'EBIMU cable pulled', read_only=False),
+    ))
+
+
+class HilSimNode(Node):
+    """Builds and runs the simulator; publishes ground truth and diagnostics."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('hil_sim', **kwargs)
+        p = PARAMETERS.declare(self, on_change=self._on_faults)
+        try:
+            units = get_model(p['servo_model'])
+            joints = load_joint_map(p['joint_map_file']) if p['joint_map_file'] else None
+            self.sim = HilSim(HilConfig(
+                dxl_link=pathlib.Path(p['dxl_link']), imu_link=pathlib.Path(p['imu_link']),
+                scene=p['scene'], rough_height=p['rough_height'],
+                terrain_seed=p['terrain_seed'], baud_rate=p['baud_rate'],
+                usb_latency_s=p['usb_latency_ms'] / 1000.0, servo_model=units,
+                joint_map=joints, torque_speed_envelope=p['torque_speed_envelope'],
+                imu_axis_remap=tuple(p['imu_axis_remap']), sensor_seed=p['sensors.seed'],
+                physics=physics_config(p)))
+        except (UnitsError, JointMapError, ModelLoadError, HilError, ValueError,
+                OSError) as exc:
+            raise StartupError(str(exc)) from exc
+        self.frames = (p['odom_frame_id'], p['base_frame_id'])
+        self._pub_odom = self.create_publisher(Odometry, 'sim/odom', 10)
+        self._diagnostics = DiagnosticsPublisher(self)
+        self._hardware = hardware_id(KIND_MUJOCO, p['scene'])
+        self._last = (self.sim.sim_time, self.get_clock().now().nanoseconds * 1e-9)
+        self.sim.start()
+        self._on_faults(p)
+        self.create_timer(1.0 / p['odom_rate'], self._publish_odom)
+        self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+
+    def _on_faults(self, values: dict[str, Any]) -> str:
+        """Apply ``faults.*`` (at start and on ``set_parameters``); '' = accepted."""
+        sim = getattr(self, 'sim', None)
+        if sim is None:
+            return ''
+        sim.set_missing_ids(_ids(values['faults.missing_ids']))
+        sim.set_imu_plugged(not values['faults.imu_unplugged'])
+        return ''
+
+    def _publish_odom(self) -> None:
+        self._pub_odom.publish(odometry_msg(self.sim.ground_truth(),
+                                            self.get_clock().now().to_msg(), *self.frames))
+
+    def _publish_diagnostics(self) -> None:
+        sim, now = self.sim, self.get_clock().now().nanoseconds * 1e-9
+        sim_t = sim.sim_time
+        rtf = (sim_t - self._last[0]) / max(now - self._last[1], 1e-9)
+        self._last = (sim_t, now)
+        servos = sim.servo_states()
+        ids = np.array(sim.servos.ids)
+        on = ids[servos['torque_enable'] == 1]
+        expired = ids[servos['bus_watchdog'] == -1]
+        faults = sim.bus.faults
+        level, message = Level.OK, 'running'
+        if faults.missing_ids or not sim.imu.plugged:
+            level, message = Level.WARN, 'faults injected'
+        values = {
+            'sim_time_s': round(sim_t, 3), 'physics_steps': sim.stats.steps,
+            'real_time_factor': round(rtf, 3), 'resyncs': sim.stats.resyncs,
+            'max_lag_ms': round(sim.stats.max_lag_s * 1e3, 2),
+            'torque_enabled': int(on.size),
+            'torque_enabled_ids': ','.join(str(i) for i in on),
+            'goal_current_max_abs': int(np.abs(servos['goal_current']).max()),
+            'watchdog_expired_ids': ','.join(str(i) for i in expired),
+            'missing_ids': ','.join(str(i) for i in sorted(faults.missing_ids)),
+            'imu_plugged': sim.imu.plugged, 'imu_lines_sent': sim.imu.lines_sent,
+            'bus_replies_sent': sim.bus.stats.replies_sent,
+            'torso_height_m': round(float(sim.ground_truth().position[2]), 4),
+        }
+        self._diagnostics.publish([self._diagnostics.status(
+            'simulation', level, message, values, self._hardware)])
+
+    def destroy_node(self) -> None:
+        self.sim.stop()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run hexapod_hil hil_sim [--ros-args ...]``; ``--help`` exits without ROS."""
+    # The emulators answer from Python threads: a shorter GIL switch interval than the
+    # default 5 ms keeps a reply from waiting behind the physics thread.
+    sys.setswitchinterval(0.0005)
+    return run_node(PARAMETERS, HilSimNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
