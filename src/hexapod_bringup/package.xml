@@ -27,6 +27,7 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <!-- record: rosbag2-compatible MCAP files (PyPI, pinned in requirements.txt) -->
   <exec_depend>mcap</exec_depend>
   <!-- plot: decodes a recording with the message definitions it carries -->

@@ -8,6 +8,11 @@ nodes:
     package: hexapod_hil
     executable: hil_sim
     params: [hexapod_hil/hil_sim.yaml]
+    # The emulated servos stand in for hardware that answers within its Return Delay
+    # Time: above the driver (85), or a busy machine delays replies past the driver's
+    # 1 ms-latency-timer timeouts. Where real-time scheduling is refused, replies are late
+    # under load and the driver counts bus errors.
+    realtime: priority=90,lock_memory=1
   - name: driver_node
     package: hexapod_driver
     executable: driver_node

@@ -21,7 +21,7 @@ import pathlib
 import shutil
 import sys
 import time
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import rclpy
@@ -31,6 +31,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace, values_of
 from hexapod_description.model import STAIRS_COURSES
@@ -46,6 +47,9 @@ from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, S
 
 LOG = logging.getLogger('run_sim')
 SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')
+#: ``--hil``: sim time from the policy's first command to the profile's start, in which
+#: the robot, limp on its belly after the driver armed at zero current, stands up.
+HIL_STAND_UP_S = 3.0
 
 
 def shipped_policy() -> pathlib.Path | None:
@@ -67,7 +71,7 @@ class ScenarioNode(Node):
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None,
-                 operator: HeadingHold | None = None) -> None:
+                 operator: HeadingHold | None = None, enable: str = '') -> None:
         super().__init__('scenario')
         self.profile = profile
         self.settle_s = settle_s
@@ -94,6 +98,30 @@ class ScenarioNode(Node):
         self.create_timer(0.05, self._publish_cmd)
         self._states = StateChanges()
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
+        self.enabled = not enable
+        if enable:
+            self._enable = self.create_client(Trigger, enable)
+            self._enable_pending: Any = None
+            self.create_timer(0.5, self._try_enable)
+
+    def _try_enable(self) -> None:
+        """Ask the controller to take over, as an operator would, until it accepts (it
+        refuses while its inputs are not yet fresh)."""
+        if self.enabled or self._enable_pending is not None:
+            return
+        if not self._enable.service_is_ready():
+            return
+        self._enable_pending = self._enable.call_async(Trigger.Request())
+        self._enable_pending.add_done_callback(self._enable_answered)
+
+    def _enable_answered(self, future: Any) -> None:
+        self._enable_pending = None
+        result = future.result()
+        if result is not None and result.success:
+            self.enabled = True
+            LOG.info('%s: %s', self._enable.srv_name, result.message)
+        elif result is not None:
+            LOG.info('%s refused (asking again): %s', self._enable.srv_name, result.message)
 
     @property
     def elapsed(self) -> float:
@@ -172,10 +200,14 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       log_dir: pathlib.Path | None = None,
                       wall_limit_s: float = 180.0,
                       operator: HeadingHold | None = None,
-                      record: pathlib.Path | None = None) -> tuple[Recording, str | None]:
+                      record: pathlib.Path | None = None, enable: str = '',
+                      settle_s: float = 1.0) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
 
     ``record``: a bag directory the graph's ``record`` node writes (replaced if it exists).
+    ``enable``: a std_srvs/Trigger service the operator calls until it succeeds (the
+    robot graph's ``policy_node/enable``); ``settle_s``: sim time between the
+    controller's first command and the profile's start (a limp robot stands up in it).
 
     ``events`` are ``(t, action)`` pairs: ``action(scenario)`` runs once when the profile
     time passes ``t`` (a push, say). ``until`` may end the run early (a goal reached).
@@ -188,7 +220,8 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     runner = GraphRunner(graph, overrides=overrides, node_overrides=node_overrides,
                          log_dir=log_dir)
     rclpy.init()
-    scenario = ScenarioNode(profile=profile, until=until, operator=operator)
+    scenario = ScenarioNode(profile=profile, until=until, operator=operator, enable=enable,
+                            settle_s=settle_s)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s
@@ -244,6 +277,10 @@ def build_parser() -> argparse.ArgumentParser:
                              'root or an RLIMIT_RTPRIO, else the nodes say why not')
     parser.add_argument('--no-record', action='store_true',
                         help='do not write the run\'s bag (<out>/recording/, rosbag2 MCAP)')
+    parser.add_argument('--hil', action='store_true',
+                        help='the robot graph through hil_sim (bringup hil): driver_node and '
+                             'imu_node on emulated wires, the policy enabled as an operator '
+                             'does, from a limp robot on its belly')
     return parser
 
 
@@ -289,7 +326,11 @@ def main(args: list[str] | None = None) -> int:
     opts.out.mkdir(parents=True, exist_ok=True)
     try:
         controller, model = choose_controller(opts.controller, opts.model)
-        graph = load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
+        if opts.hil and (controller != 'policy' or opts.video):
+            raise GraphError('--hil runs the torque policy (the servos\' position loop is not '
+                             'modelled), without --video')
+        sim_graph = load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
+        graph = load_graph('hil') if opts.hil else sim_graph
         if opts.realtime:
             graph = with_realtime(graph, opts.realtime)
     except GraphError as exc:
@@ -301,22 +342,29 @@ def main(args: list[str] | None = None) -> int:
     node_overrides = {'sim_bridge': sim_overrides}
     if controller == 'policy':
         node_overrides['policy_node'] = {'model_path': str(model)}
-    LOG.info('controller %s, scene %s', controller, opts.scene)
+    graph_overrides = dict(node_overrides)
+    if opts.hil:
+        graph_overrides['hil_sim'] = graph_overrides.pop('sim_bridge')
+    LOG.info('controller %s, scene %s%s', controller, opts.scene, ' (hil)' if opts.hil else '')
     wall0 = time.monotonic()
-    rec, reason = run_graph_profile(graph, DEFAULT_PROFILE, node_overrides=node_overrides,
+    rec, reason = run_graph_profile(graph, DEFAULT_PROFILE, node_overrides=graph_overrides,
                                     log_dir=opts.out / 'logs', wall_limit_s=opts.timeout,
-                                    record=None if opts.no_record else opts.out / 'recording')
+                                    record=None if opts.no_record else opts.out / 'recording',
+                                    enable='policy_node/enable' if opts.hil else '',
+                                    settle_s=HIL_STAND_UP_S if opts.hil else 1.0)
     wall = time.monotonic() - wall0
     if reason is not None:
         LOG.error('run failed: %s (node logs in %s)', reason, opts.out / 'logs')
         return 1
-    report = {'controller': controller, 'scene': opts.scene,
+    report = {'controller': controller, 'scene': opts.scene, 'graph': graph.name,
               'model': str(model) if controller == 'policy' else None,
               **compute_report(rec, ground=_ground(opts.scene)), 'wall_time_s': round(wall, 2),
               'segments': segment_speeds(rec, DEFAULT_PROFILE)}
     reference = None
     if controller == 'policy':
-        reference = run_reference(graph, DEFAULT_PROFILE, node_overrides=node_overrides)
+        # Under --hil too the reference is the sim bridge's graph: the same physics and
+        # policy step, without the wires, the driver or DDS.
+        reference = run_reference(sim_graph, DEFAULT_PROFILE, node_overrides=node_overrides)
         report['no_ros_reference'] = reference_figures(report, reference,
                                                        _ground(opts.scene))
     report['profile_start_sim_s'] = rec.start_s

@@ -94,9 +94,14 @@ def spin_until_signal(node: Any, received: list[int],
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     # The node is built: freeze what start-up made, and say what scheduling it got.
+    # One call site per severity: rclpy refuses a call site whose severity changes
+    # ("Logger severity cannot be changed between calls"), which a graph with some
+    # settings granted and some refused would hit.
     for note in _realtime_notes + realtime.settle_gc(realtime.from_environment()):
-        log = node.get_logger().warning if 'refused' in note else node.get_logger().info
-        log(f'real-time: {note}')
+        if 'refused' in note:
+            node.get_logger().warning(f'real-time: {note}')
+        else:
+            node.get_logger().info(f'real-time: {note}')
     _realtime_notes.clear()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
