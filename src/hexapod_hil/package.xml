@@ -15,9 +15,6 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
-  <test_depend>dynamixel_sdk</test_depend>
-  <test_depend>python3-serial</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,7 +1,8 @@
 # Hardware in the loop: the robot graph (config/robot.yaml) unchanged but for its two
 # port paths, with hil_sim (MuJoCo behind an emulated Dynamixel bus and an emulated EBIMU,
-# each on a pty) in place of the hardware. hil_sim comes first so it stops last: the
-# driver's torque off and the policy's parting zero reach the emulated servos.
+# each on a pty) in place of the hardware. hil_sim starts first and stops last (stop_last:
+# after every other node has exited), so the policy's parting zero and the driver's torque
+# off reach the emulated servos.
 name: hil
 nodes:
   - name: hil_sim
@@ -13,6 +14,7 @@ nodes:
     # 1 ms-latency-timer timeouts. Where real-time scheduling is refused, replies are late
     # under load and the driver counts bus errors.
     realtime: priority=90,lock_memory=1
+    stop_last: true
   - name: driver_node
     package: hexapod_driver
     executable: driver_node

@@ -321,6 +321,10 @@ class GraphRunner:
         """Whether each node's process is still running."""
         return {name: run.process.poll() is None for name, run in self._running.items()}
 
+    def exit_codes(self) -> dict[str, int | None]:
+        """Exit status of each node's process (None while it runs)."""
+        return {name: run.process.poll() for name, run in self._running.items()}
+
     def spin(self, until: Callable[[], bool] | None = None, period: float = 0.2) -> str:
         """Supervise until a node fails, ``until()`` is true, or SIGINT/SIGTERM arrives."""
         stop: dict[str, str | None] = {'reason': None}

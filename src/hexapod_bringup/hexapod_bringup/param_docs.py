@@ -21,6 +21,7 @@ LOG = logging.getLogger('hexapod_bringup.param_docs')
 TABLES: dict[str, str] = {
     'hexapod_bringup.record:PARAMETERS': 'src/hexapod_bringup/README.md',
     'hexapod_driver.driver_node:PARAMETERS': 'src/hexapod_driver/README.md',
+    'hexapod_hil.hil_node:PARAMETERS': 'src/hexapod_hil/README.md',
     'hexapod_imu.imu_node:PARAMETERS': 'src/hexapod_imu/README.md',
     'hexapod_policy.config:PARAMETERS': 'src/hexapod_policy/README.md',
     'hexapod_rtmg.rtmg_node:PARAMETERS': 'src/hexapod_rtmg/README.md',

@@ -35,7 +35,9 @@ def test_every_parameter_has_a_description_and_numbers_a_range():
     # Offsets and start poses may take any finite value; everything else has a range.
     allowed = {'rtmg_node.stance_width_offset', 'rtmg_node.stance_height_offset',
                'sim_bridge.physics.start_x', 'sim_bridge.physics.start_y',
-               'sim_bridge.physics.start_yaw', 'sim_bridge.physics.base_mass_delta'}
+               'sim_bridge.physics.start_yaw', 'sim_bridge.physics.base_mass_delta',
+               'hil_sim.physics.start_x', 'hil_sim.physics.start_y',
+               'hil_sim.physics.start_yaw', 'hil_sim.physics.base_mass_delta'}
     assert set(unbounded) <= allowed, sorted(set(unbounded) - allowed)
 
 

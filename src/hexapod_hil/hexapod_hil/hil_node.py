@@ -111,10 +111,19 @@ class HilSimNode(Node):
         self._diagnostics = DiagnosticsPublisher(self)
         self._hardware = hardware_id(KIND_MUJOCO, p['scene'])
         self._last = (self.sim.sim_time, self.get_clock().now().nanoseconds * 1e-9)
-        self.sim.start()
-        self._on_faults(p)
+        self._params = p
+        # The links appear only once the node spins: start-up ends in a full collection
+        # and gc.freeze() (ros_spin), which holds every thread for a few hundred ms; a
+        # driver that pinged the servos then would find them silent.
+        self._starter = self.create_timer(0.0, self._start)
         self.create_timer(1.0 / p['odom_rate'], self._publish_odom)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+
+    def _start(self) -> None:
+        """First callback: plug both wires in and start the physics."""
+        self._starter.cancel()
+        self.sim.start()
+        self._on_faults(self._params)
 
     def _on_faults(self, values: dict[str, Any]) -> str:
         """Apply ``faults.*`` (at start and on ``set_parameters``); '' = accepted."""
