@@ -292,12 +292,14 @@ class ParamTable:
         """Declare every parameter on ``node``; return the validated values.
 
         Values given with ``-p`` or ``--params-file`` are checked here (ParameterError
-        names each bad one). Parameters that are not read-only are checked again on
-        every ``set_parameters``; ``on_change(new_values)`` may then refuse with a
-        reason (non-empty string) or accept ('').
+        names each bad one; the node is destroyed before it propagates). Parameters that
+        are not read-only are checked again on every ``set_parameters``;
+        ``on_change(new_values)`` may then refuse with a reason (non-empty string) or
+        accept ('').
         """
         from rclpy.exceptions import (InvalidParameterTypeException,
                                       InvalidParameterValueException)
+        from rclpy.node import Node
 
         raw: dict[str, Any] = {}
         problems = []
@@ -306,9 +308,17 @@ class ParamTable:
                 raw[p.name] = node.declare_parameter(p.name, p.default, p.descriptor()).value
             except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
                 problems.append(f'{p.name}: {exc}')
-        if problems:
-            raise ParameterError('; '.join(problems))
-        values = self.validate(raw)
+        try:
+            if problems:
+                raise ParameterError('; '.join(problems))
+            values = self.validate(raw)
+        except ParameterError:
+            # The refused node is torn down now: left to the garbage collector, a half-built
+            # node is destroyed at a random later moment with the GIL held, where Fast DDS
+            # waits for a listener thread that waits for the GIL (a test process hung).
+            # rclpy's own teardown: a node class's override expects a finished __init__.
+            Node.destroy_node(node)
+            raise
         node.add_on_set_parameters_callback(
             lambda changes: self._on_set(node, changes, on_change))
         return values
