@@ -20,10 +20,6 @@
   <test_depend>rclpy</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>sensor_msgs</test_depend>
-  <test_depend>geometry_msgs</test_depend>
-  <test_depend>nav_msgs</test_depend>
-  <test_depend>lifecycle_msgs</test_depend>
-  <test_depend>rcl_interfaces</test_depend>
   <test_depend>std_srvs</test_depend>
   <test_depend>mujoco</test_depend>
   <test_depend>onnx</test_depend>

@@ -7,6 +7,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from std_srvs.srv import Trigger
 
 from graph_rig import running_graph, spin_until, standing_policy
 from hexapod_description.constants import SERVO_STALL_TORQUE
@@ -78,7 +79,20 @@ def test_sim_bridge_death_sends_the_policy_to_safe(tmp_path) -> None:
     # a loaded machine, and what is tested here is the bridge's death, not the start.
     nodes['policy_node']['autostart_steady_s'] = 0.0
     with running_graph('sim_policy', nodes, tmp_path) as (runner, probe):
-        spin_until(probe, runner, lambda: probe.state() == 'active', 60.0, 'active state')
+        # A start-up stall of the real-time bridge (340 ms seen in CI) may send the policy
+        # to safe before the kill; an operator enables it again.
+        enable = probe.create_client(Trigger, 'policy_node/enable')
+        asked = 0.0
+
+        def active() -> bool:
+            nonlocal asked
+            if probe.state() == 'safe' and time.monotonic() - asked > 1.0 \
+                    and enable.service_is_ready():
+                enable.call_async(Trigger.Request())
+                asked = time.monotonic()
+            return probe.state() == 'active'
+
+        spin_until(probe, runner, active, 60.0, 'active state')
         os.killpg(runner.pids()['sim_bridge'], signal.SIGKILL)
         # Not spin_until: its graph check would (rightly) report the dead bridge.
         deadline = time.monotonic() + 5.0
