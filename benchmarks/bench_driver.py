@@ -187,7 +187,7 @@ def main(out_dir: pathlib.Path) -> dict:
             command = [0.1] * 18
 
             def one_cycle() -> tuple[float, float, float]:
-                core.set_command(JOINT_NAMES, command)
+                core.set_command(JOINT_NAMES, effort=command)
                 c0, w0 = time.thread_time(), time.perf_counter()
                 reading = core.cycle().reading
                 w1 = time.perf_counter()

@@ -11,6 +11,7 @@ import, so the constants stay importable without ROS.
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import traceback
@@ -18,6 +19,8 @@ from typing import Any, Callable, Sequence
 
 from hexapod_description import realtime
 
+#: rmw_fastrtps' publication mode; every node executable defaults it to ASYNCHRONOUS.
+PUBLICATION_MODE_ENV = 'RMW_FASTRTPS_PUBLICATION_MODE'
 #: How long one wait for work lasts before the stop flag is read again (s).
 SPIN_TIMEOUT_S = 0.1
 #: The same while a stopping node drains its subscriptions (s).
@@ -72,6 +75,10 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
     # Before rclpy.init: the DDS threads it starts inherit the scheduling (Linux applies
     # it per thread), so a sample is not held up in a normal-priority receive thread.
     _realtime_notes[:] = realtime.apply_scheduling(settings)
+    # Fast DDS delivers from its own thread: a peer killed while it held its shared-memory
+    # port's mutex froze a synchronous publish() for 1.5 s (bench_peer_kill: 1 of 50
+    # kills; asynchronous, longest gap 30 ms). The environment may still choose.
+    os.environ.setdefault(PUBLICATION_MODE_ENV, 'ASYNCHRONOUS')
     rclpy.init(args=None if args is None else list(args),
                signal_handler_options=SignalHandlerOptions.NO)
     received: list[int] = list(_early_signals)

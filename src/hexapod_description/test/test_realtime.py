@@ -61,3 +61,24 @@ def test_applied_settings_are_what_the_kernel_reports_or_the_refusal_is_said() -
         assert got['policy'] == os.SCHED_FIFO and got['priority'] == 5, notes
     assert 'memory locked' in notes or 'memory lock refused' in notes
     assert got['frozen'] > 1000 and 'gc frozen' in notes
+
+
+PUBLICATION_PROBE = '''
+import os, rclpy
+from hexapod_description.ros_spin import PUBLICATION_MODE_ENV, init_without_signal_handlers
+init_without_signal_handlers(['probe'])
+print(os.environ.get(PUBLICATION_MODE_ENV))
+rclpy.try_shutdown()
+'''
+
+
+@pytest.mark.parametrize('preset, expected', [(None, 'ASYNCHRONOUS'),
+                                              ('SYNCHRONOUS', 'SYNCHRONOUS')])
+def test_nodes_publish_asynchronously_unless_the_environment_says(preset, expected) -> None:
+    """A node's publish() never waits on a dead peer's shared-memory port (issue 12)."""
+    env = {k: v for k, v in os.environ.items() if k != 'RMW_FASTRTPS_PUBLICATION_MODE'}
+    if preset is not None:
+        env['RMW_FASTRTPS_PUBLICATION_MODE'] = preset
+    out = subprocess.run([sys.executable, '-c', PUBLICATION_PROBE], env=env, check=True,
+                         capture_output=True, text=True, timeout=120).stdout
+    assert out.strip().splitlines()[-1] == expected
