@@ -75,13 +75,17 @@ class ScenarioNode(Node):
     policy_node's) go to ``rec.events``, so a run that stood still says why. With
     ``wait_for_recorder`` it does not start either before the recorder says (on
     ``/diagnostics``) that it has recorded ``sim/odom``: a lockstep bridge runs seconds of
-    sim time while it is still discovering the recorder.
+    sim time while it is still discovering the recorder. ``enable`` names the controller's
+    ``~/enable``: called until it succeeds at the start when ``enable_at_start`` (the robot
+    graph waits for it), and again, as an operator would, after a safety trip that comes
+    before the profile has started (a real-time graph's start-up stall); the trip stays in
+    ``rec.events``.
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None,
                  operator: HeadingHold | None = None, wait_for_recorder: bool = False,
-                 enable: str = '') -> None:
+                 enable: str = '', enable_at_start: bool = True) -> None:
         super().__init__('scenario')
         self.profile = profile
         self.recorder_ready = not wait_for_recorder
@@ -115,7 +119,7 @@ class ScenarioNode(Node):
         self.create_timer(0.05, self._publish_cmd)
         self._states = StateChanges()
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
-        self.enabled = not enable
+        self.enabled = not (enable and enable_at_start)
         if enable:
             self._enable = self.create_client(Trigger, enable)
             self._enable_pending: Any = None
@@ -182,6 +186,9 @@ class ScenarioNode(Node):
             self.rec.events.append(event)
             LOG.info('%s -> %s at t=%.2f s: %s', status.name, event['state'], event['t'],
                      event['reason'])
+            if event['state'] == 'safe' and self.t0 is None and hasattr(self, '_enable'):
+                LOG.info('safe before the profile started: enabling again, as an operator')
+                self.enabled = False
 
     def _on_controller_command(self, msg: JointState) -> None:
         self.controller_seen = True
@@ -236,12 +243,15 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       wall_limit_s: float = 180.0,
                       operator: HeadingHold | None = None,
                       record: pathlib.Path | None = None, enable: str = '',
+                      enable_at_start: bool = True,
                       settle_s: float = 1.0) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
 
     ``record``: a bag directory the graph's ``record`` node writes (replaced if it exists).
     ``enable``: a std_srvs/Trigger service the operator calls until it succeeds (the
-    robot graph's ``policy_node/enable``); ``settle_s``: sim time between the
+    robot graph's ``policy_node/enable``), with ``enable_at_start`` false only after a
+    trip before the profile's start (see :class:`ScenarioNode`); ``settle_s``: sim time
+    between the
     controller's first command and the profile's start (a limp robot stands up in it).
 
     ``events`` are ``(t, action)`` pairs: ``action(scenario)`` runs once when the profile
@@ -257,7 +267,7 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     rclpy.init()
     scenario = ScenarioNode(profile=profile, until=until, operator=operator,
                             wait_for_recorder=record is not None, enable=enable,
-                            settle_s=settle_s)
+                            enable_at_start=enable_at_start, settle_s=settle_s)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s
@@ -392,7 +402,8 @@ def main(args: list[str] | None = None) -> int:
     rec, reason = run_graph_profile(graph, DEFAULT_PROFILE, node_overrides=graph_overrides,
                                     log_dir=opts.out / 'logs', wall_limit_s=opts.timeout,
                                     record=None if opts.no_record else opts.out / 'recording',
-                                    enable='policy_node/enable' if opts.hil else '',
+                                    enable='policy_node/enable' if controller == 'policy'
+                                    else '', enable_at_start=opts.hil,
                                     settle_s=HIL_STAND_UP_S if opts.hil else 1.0)
     wall = time.monotonic() - wall0
     if reason is not None:
