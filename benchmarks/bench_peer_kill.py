@@ -16,6 +16,7 @@ Nothing is asserted; figures go to out/bench/peer_kill.json.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -60,19 +61,15 @@ def run_condition(kills: int, publication_mode: str | None, seed: int) -> dict:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from hexapod_bringup.graph import GraphRunner, load_graph, parse_graph
+    from hexapod_bringup.graph import GraphRunner, load_graph
 
     base = load_graph('sim_policy')
     env = {k: v for k, v in base.env.items() if k != 'RMW_FASTRTPS_PUBLICATION_MODE'}
     # The nodes' own default (ros_spin) yields to the environment: 'SYNCHRONOUS' is
     # Fast DDS's default, set explicitly for the before figure.
     env['RMW_FASTRTPS_PUBLICATION_MODE'] = publication_mode or 'SYNCHRONOUS'
-    spec = {'name': base.name, 'env': env, 'nodes': [
-        {'name': n.name, 'package': n.package, 'executable': n.executable,
-         'params': list(n.params), 'overrides': dict(n.overrides), 'realtime': n.realtime}
-        for n in base.nodes]}
     log_dir = pathlib.Path('out/bench/peer_kill_logs') / (publication_mode or 'synchronous')
-    runner = GraphRunner(parse_graph(spec), log_dir=log_dir)
+    runner = GraphRunner(dataclasses.replace(base, env=env), log_dir=log_dir)
     rclpy.init()
     probe = rclpy.create_node('bench_peer_kill_probe')
     arrivals: list[float] = []
