@@ -85,6 +85,12 @@ class TerrainConfig:
     their commanded distance and down when they fall."""
     seed: int = 0
     """Seed of the heightfield."""
+    initial_level_max: int = 0
+    """Robots start on a level drawn uniformly from 0 to this (clipped to the highest):
+    a stage that starts from another stage's weights on the same terrain starts where that
+    curriculum had gone, not on the easiest tiles (v6c's stage 3 started every robot on
+    level 0, ended at a mean of 3.0 of 5 where stage 2 ended at 4.8, and stalled on 2 of 20
+    stair descents)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -308,9 +314,11 @@ def default_config(smoke: bool = False) -> TrainConfig:
                                      symmetry='augment')
     # Policy v6c: stage 3 fine-tunes stage 2's policy where v6b fell short (small and
     # single-axis commands, yaw drift), at half stage 2's learning rate.
+    # Policy v6e: its robots start spread over every level (stage 2 ended at 4.8 of 5).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
-            stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35))
+            stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35),
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=5))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)

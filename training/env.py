@@ -120,6 +120,9 @@ class HexapodBatchEnv:
         self.last_foot_world = np.zeros((n, NUM_LEGS, 3))
         self.strength = np.ones((n, NUM_JOINTS))
         self.level = np.zeros(n, dtype=np.int64)
+        top = min(config.terrain.initial_level_max, self.terrain.levels - 1)
+        if top > 0:  # drawn only then: earlier stages keep their random streams
+            self.level[:] = self.rng.integers(0, top + 1, n)
         self.column = np.zeros(n, dtype=np.int64)
         self.start_xy = np.zeros((n, 2))
         self.walked_cmd = np.zeros(n)

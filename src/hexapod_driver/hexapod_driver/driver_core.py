@@ -184,6 +184,8 @@ class DriverCore:
         self._latest: tuple[np.ndarray, np.ndarray | None, float] | None = None
         self._command: np.ndarray | None = None
         self._armed_at = 0.0
+        #: the servos' Bus Watchdog is still to be set by the control loop (see arm())
+        self._watchdog_due = False
         self._safe_since: float | None = None
         self._hold_position: np.ndarray | None = None
         self._last_reading: JointReading | None = None
@@ -255,6 +257,12 @@ class DriverCore:
 
         Checks that no hardware error is latched, clears a bus-watchdog error, and in
         position mode sets Goal Position to the present position first.
+
+        The Bus Watchdog is switched off here and set again by the next :meth:`cycle`, in
+        one Sync Write to all servos: set before torque on, it counted from each servo's
+        own enable write, so the first servos expired whenever the enable writes and the
+        control loop's start took longer than the watchdog (seen at start-up on a loaded
+        host). Until then the servos hold Goal Current 0 (or the present position).
         """
         latched = self._latched_errors()
         if latched:
@@ -262,7 +270,7 @@ class DriverCore:
             raise ServoError('hardware error latched, reboot required: '
                              + self._describe_hw(latched), next(iter(latched)), p.ALERT_BIT)
         self.hardware_errors = {}
-        self.bus.rearm_watchdog(self.settings.bus_watchdog_ms // 20)
+        self.bus.rearm_watchdog(0)
         with_position = self.mode is not ControlMode.TORQUE
         if with_position:
             reading = self.bus.read_state()
@@ -272,6 +280,7 @@ class DriverCore:
             self.bus.sync_write('goal_current', [0] * len(self.bus.ids))
         self.bus.set_torque(True)
         self.torque_enabled = True
+        self._watchdog_due = self.settings.bus_watchdog_ms > 0
         self._latest = None
         self._command = None
         self._armed_at = self._clock()
@@ -384,6 +393,7 @@ class DriverCore:
         try:
             reading = self._read(start)
             self._supervise(start, reading)
+            self._set_watchdog()
             self._write(start, reading)
             if start - self._last_health >= self.settings.health_period_s:
                 self._last_health = start
@@ -442,6 +452,18 @@ class DriverCore:
             self._enter_safe(f'{self.mode.command_topic} stale: no command for '
                              f'{age * 1000:.0f} ms (limit {self.settings.command_timeout_periods}'
                              f' periods)')
+
+    def _set_watchdog(self) -> None:
+        """The first cycle after :meth:`arm` sets every servo's Bus Watchdog at once."""
+        if not (self._watchdog_due and self.torque_enabled):
+            return
+        units = self.settings.bus_watchdog_ms // 20
+        try:
+            self.bus.sync_write('bus_watchdog', [units] * len(self.bus.ids))
+        except CommError as exc:
+            LOG.warning('bus watchdog not set (%s); again next cycle', exc)
+            return
+        self._watchdog_due = False
 
     def _write(self, now: float, reading: JointReading | None) -> None:
         if not self.torque_enabled:

@@ -7,6 +7,7 @@ Expected raw values are computed here from the e-Manual constants (4.1 N m at 2.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -107,6 +108,27 @@ def test_startup_configuration_and_current_limit(emulator, make_core) -> None:
         assert emulator.read_item(dxl_id, 'current_limit') == math.ceil(
             LIMIT[k] / KT / LSB_A)
     assert core.state is SafetyState.STANDBY
+
+
+def test_the_bus_watchdog_starts_with_the_control_loop_not_with_arming(
+        emulator, make_core) -> None:
+    """A control loop that starts later than the watchdog after arming trips no servo."""
+    core, clock = make_core()  # bus_watchdog_ms 100
+    core.arm()
+    watchdogs = [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)]
+    assert watchdogs == [0] * 18 and all(
+        emulator.read_item(i, 'torque_enable') == 1 for i in range(1, 19))
+    time.sleep(0.3)  # the emulator's servos count on the wall clock: three watchdogs
+    run(core, clock, 1)
+    settle(core)
+    assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [5] * 18
+    assert core.state is SafetyState.ACTIVE
+    # ... and from then on it guards the bus: a silent driver stops every servo.
+    time.sleep(0.3)
+    assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [-1] * 18
+    clock.advance(core.settings.health_period_s)  # the next health poll reads it
+    run(core, clock, 1)
+    assert core.state is SafetyState.SAFE and 'bus watchdog expired' in core.reason
 
 
 def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> None:

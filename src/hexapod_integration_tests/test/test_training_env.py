@@ -163,3 +163,17 @@ def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() 
         assert ray_height(x)[0] == pytest.approx(expected, abs=1e-6), x
     # the landing is the flat heightfield at z = 0
     assert ray_height(0.0) == (pytest.approx(0.0, abs=1e-6), 'terrain')
+
+
+def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:
+    """Stage 3 continues stage 2's terrain curriculum instead of restarting it on level 0."""
+    def levels(initial_level_max: int) -> np.ndarray:
+        terrain = TerrainConfig(kind='mixed', curriculum_levels=3,
+                                initial_level_max=initial_level_max)
+        return HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=64, terrain=terrain),
+                               RewardConfig(), seed=0).level
+    assert not levels(0).any()
+    spread = levels(9)  # clipped to the hardest level, 2
+    assert set(spread.tolist()) == {0, 1, 2}
+    stage3 = next(s for s in default_config().stages if s.name == 'stage3')
+    assert stage3.env.terrain.initial_level_max >= stage3.env.terrain.curriculum_levels - 1
