@@ -261,6 +261,40 @@ class PPOConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class CalibrationConfig:
+    """The command map fitted after the last stage (``training.calibrate``)."""
+
+    enabled: bool = False
+    """Fit the map and export the shipped policy with it in front of the network."""
+    vx_levels: tuple[float, ...] = (0.03, 0.07, 0.12, 0.17, 0.2)
+    """Forward speeds (m/s) held while fitting, both signs; they are the map's knots. Apart
+    from the sweep's grid (0.05 ... 0.2), which judges the result."""
+    vy_levels: tuple[float, ...] = (0.025, 0.05, 0.07, 0.09, 0.1)
+    """Lateral speeds (m/s) held while fitting, both signs."""
+    wz_levels: tuple[float, ...] = (0.07, 0.15, 0.25, 0.35, 0.45, 0.5)
+    """Yaw rates (rad/s) held while fitting, both signs."""
+    iterations: int = 4
+    """Fixed-point iterations (each holds every fitting command once)."""
+    step: float = 0.8
+    """Share of the measured error each iteration moves a knot by."""
+    robots: int = 6
+    """Randomised robots per command (training ranges, observation noise), beside the
+    nominal robot; the achieved velocity is the mean of nominal and randomised."""
+    hold_s: float = 8.0
+    """How long each command is held; achieved = mean over whole gait cycles from 2 s."""
+    moving_with: tuple[float, float, float] = (0.12, 0.06, 0.3)
+    """The other axis's command when an axis is fitted beside another one moving (m/s,
+    m/s, rad/s): apart from the sweep's combined commands."""
+    blend: tuple[float, float, float] = (0.06, 0.03, 0.15)
+    """|command| of an axis at which the others count as "beside a moving axis" (the
+    map blends from their alone map to their moving map up to it)."""
+    limits: tuple[float, float, float] = (0.25, 0.14, 0.65)
+    """Largest command (vx, vy, wz) the map may give the network."""
+    seed: int = 7
+    """Seed of the fitting robots (the sweep uses 2026)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class StageConfig:
     """One stage of the curriculum."""
 
@@ -286,6 +320,8 @@ class TrainConfig:
     """Seed of numpy, torch and the environment."""
     run_dir: str = 'runs/train'
     """Where checkpoints, TensorBoard logs, plots and the exported ONNX go."""
+    calibration: CalibrationConfig = dataclasses.field(default_factory=CalibrationConfig)
+    """The command map fitted to the last stage's policy (the shipped file carries it)."""
 
 
 def default_config(smoke: bool = False) -> TrainConfig:
@@ -331,7 +367,14 @@ def default_config(smoke: bool = False) -> TrainConfig:
                                          eval_interval=2)
         stage3_env = dataclasses.replace(stage3_env, num_envs=8, episode_s=2.0)
         stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5)
-    return TrainConfig(stages=(
+    # Policy v6f: the command map of training.calibrate in front of the last stage's
+    # network (every v6 policy walks small commands with a steady shortfall).
+    calibration = CalibrationConfig(enabled=True)
+    if smoke:
+        calibration = dataclasses.replace(calibration, vx_levels=(0.1,), vy_levels=(0.05,),
+                                          wz_levels=(0.3,), iterations=1, robots=1,
+                                          hold_s=3.0)
+    return TrainConfig(calibration=calibration, stages=(
         StageConfig('stage1', stage1_env, RewardConfig(weights=dict(STAGE1_REWARDS)),
                     stage1_ppo),
         StageConfig('stage2', stage2_env, RewardConfig(weights=dict(STAGE2_REWARDS),

@@ -221,15 +221,51 @@ def sweep_headline(model: pathlib.Path) -> dict:
         for name in ('nominal', 'randomized', 'rough')}}
 
 
+def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
+    """The last stage's policy with its fitted command map (``training.calibrate``) in
+    ``<run>/calibration/policy.onnx``, or the stage's own file when calibration is off.
+
+    Resumable: a map fitted to the same stage file (by hash) with the same settings is
+    kept; any other change fits it again.
+    """
+    import hashlib
+
+    from training.calibrate import calibrated_onnx, fit, simulated_measure
+    from training.tracking import onnx_policy
+
+    stage = config.stages[-1]
+    source = run_dir / stage.name / 'policy.onnx'
+    if not config.calibration.enabled or not source.exists():
+        return source
+    out_dir = run_dir / 'calibration'
+    target, record = out_dir / 'policy.onnx', out_dir / 'calibration.json'
+    key = {'config': json.loads(json.dumps(dataclasses.asdict(config.calibration))),
+           'source_sha256': hashlib.sha256(source.read_bytes()).hexdigest()}
+    if target.exists() and record.exists() and json.loads(record.read_text())['key'] == key:
+        LOG.info('calibration: %s already fitted to %s; keeping it', target, source)
+        return target
+    started = time.perf_counter()
+    policy = onnx_policy(source, contract_for(stage.env))
+    cmap, history = fit(simulated_measure(policy, config.calibration), config.calibration)
+    calibrated_onnx(source, cmap, target)
+    record.write_text(json.dumps({'key': key, 'wall_s': round(time.perf_counter() - started, 1),
+                                  'history': history, 'map': json.loads(cmap.to_json())},
+                                 indent=2) + '\n')
+    LOG.info('calibration: %s (%.0f s)', target, time.perf_counter() - started)
+    return target
+
+
 def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: str,
          episodes: int, revision: str) -> pathlib.Path:
-    """Evaluate the last stage's policy and install it with its sidecar."""
+    """Evaluate the final policy (the last stage's, calibrated) and install it with its
+    sidecar."""
     from training.evaluate import evaluate
 
-    final = run_dir / config.stages[-1].name / 'policy.onnx'
-    reexported = TrainedFor.from_metadata(_metadata(final)) is None
+    stage_file = run_dir / config.stages[-1].name / 'policy.onnx'
+    reexported = TrainedFor.from_metadata(_metadata(stage_file)) is None
     if reexported:
         reexport(config, run_dir, revision)
+    final = calibrate(config, run_dir)
     evaluation = {t: {k: v for k, v in evaluate(final, t, episodes).items()
                       if k != 'per_episode'} for t in ('flat', 'rough')}
     evaluation['sweep'] = sweep_headline(final)
@@ -241,6 +277,8 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
         'trained_at': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         'training_wall_s': {k: v.get('wall_s') for k, v in summaries.items()},
         'stages': summaries, 'evaluation': evaluation, 'reexported': reexported,
+        'calibration': (json.loads((final.parent / 'calibration.json').read_text())
+                        if final != stage_file else None),
         'config': dataclasses.asdict(config),
     }
     (SHIP_DIR / 'policy.json').write_text(json.dumps(sidecar, indent=2, default=str) + '\n')
@@ -291,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         if name in wanted:
             summaries[name] = run_stage(config, index, run_dir, revision)
     plot_curves(run_dir, names)
+    calibrate(config, run_dir)
     if args.ship:
         command = 'python -m training.train ' + ' '.join(argv or sys.argv[1:])
         ship(config, run_dir, summaries, command, args.eval_episodes, revision)

@@ -12,6 +12,8 @@
   <test_depend>hexapod_bringup</test_depend>
   <test_depend>hexapod_description</test_depend>
   <test_depend>hexapod_driver</test_depend>
+  <test_depend>hexapod_hil</test_depend>
+  <test_depend>hexapod_imu</test_depend>
   <test_depend>hexapod_policy</test_depend>
   <test_depend>hexapod_rtmg</test_depend>
   <test_depend>hexapod_sim_bridge</test_depend>
@@ -19,6 +21,10 @@
   <test_depend>rclpy</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>sensor_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>nav_msgs</test_depend>
+  <test_depend>lifecycle_msgs</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
   <test_depend>std_srvs</test_depend>
   <test_depend>mujoco</test_depend>
   <test_depend>onnx</test_depend>

@@ -133,6 +133,8 @@ class ControlLoop:
         self.starts: collections.deque[float] = collections.deque(maxlen=500)
         self.durations: collections.deque[float] = collections.deque(maxlen=500)
         self.overruns = 0
+        self.late_max_s = 0.0  #: latest start of a cycle after its scheduled time
+        self.late_over_5ms = 0  #: cycles that started more than 5 ms after their time
 
     def start(self) -> None:
         self._stop.clear()
@@ -153,6 +155,9 @@ class ControlLoop:
         deadline = time.monotonic()
         while not self._stop.is_set():
             start = time.monotonic()
+            late = start - deadline
+            self.late_max_s = max(self.late_max_s, late)
+            self.late_over_5ms += late > 0.005
             keep_going = self._step()
             now = time.monotonic()
             self.starts.append(start)
@@ -192,6 +197,9 @@ class DriverNode(LifecycleNode):
         self._command_sub: Subscription | None = None
         self._port = ''
         self._diag_seen: dict[str, int] = {}  # counters at the previous diagnostics
+        #: messages counted on this side, for a receiver to compare with its own count
+        self.commands_received = 0
+        self.joint_states_published = 0
         values = PARAMETERS.declare(self, on_change=self._on_parameters_change)
         try:  # the driver's own limits: a bad -p value refuses the start, not configure
             driver_settings(values)
@@ -359,10 +367,12 @@ class DriverNode(LifecycleNode):
             msg.velocity = reading.velocity.tolist()
             msg.effort = reading.effort.tolist()
             self._joint_pub.publish(msg)
+            self.joint_states_published += 1
         return True
 
     # --- callbacks --------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
+        self.commands_received += 1
         core = self.core
         if core is None:
             return
@@ -420,6 +430,10 @@ class DriverNode(LifecycleNode):
             'bus_time_ms_p50': round(_percentile_ms(st.bus_time_s, 50), 3),
             'bus_time_ms_max': round(max(st.bus_time_s, default=0.0) * 1000.0, 3),
             'overruns': loop.overruns if loop is not None else 0,
+            'late_max_ms': round(loop.late_max_s * 1e3, 3) if loop is not None else 0.0,
+            'late_over_5ms': loop.late_over_5ms if loop is not None else 0,
+            'commands_received': self.commands_received,
+            'joint_states_published': self.joint_states_published,
             'cycles': st.cycles, 'failed_cycles': st.failed_cycles,
             'consecutive_failures': st.consecutive_failures,
             'bus_error_window': core.settings.bus_error_window,

@@ -24,6 +24,7 @@ Emulation choices where the e-Manual is silent (see README):
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import errno
 import logging
@@ -271,6 +272,54 @@ class EmulatorStats:
     max_loop_gap_s: float = 0.0  #: longest time the serving loop did not run
 
 
+class BusCycleMeter:
+    """The driver's cycle as the wire sees it, from the instruction packets' arrivals.
+
+    A cycle starts with a read of the state block (Fast Sync Read or Sync Read at
+    Present Current) and ends with the end on the wire of the Sync Write that follows
+    it; the period is the time between two state reads. Measured, not computed from the
+    byte counts: a late or slow driver shows here as it would on a bus analyser.
+    """
+
+    def __init__(self, window: int = 3000) -> None:
+        self.cycles_s: collections.deque[float] = collections.deque(maxlen=window)
+        self.periods_s: collections.deque[float] = collections.deque(maxlen=window)
+        self.count = 0
+        self.cycle_max_s = 0.0
+        self.period_max_s = 0.0
+        self._read_at: float | None = None
+        self._cycle_start: float | None = None
+
+    def observe(self, instruction: int, params: bytes, arrival: float, wire_s: float) -> None:
+        """Note one instruction packet that arrived at ``arrival`` and took ``wire_s``."""
+        reads = (p.Instruction.FAST_SYNC_READ, p.Instruction.SYNC_READ)
+        if instruction in reads and len(params) >= 2 \
+                and _u16(params, 0) == p.STATE_BLOCK_ADDRESS:
+            if self._read_at is not None:
+                period = arrival - self._read_at
+                self.periods_s.append(period)
+                self.period_max_s = max(self.period_max_s, period)
+            self._read_at = self._cycle_start = arrival
+        elif instruction == p.Instruction.SYNC_WRITE and self._cycle_start is not None:
+            cycle = arrival + wire_s - self._cycle_start
+            self.cycles_s.append(cycle)
+            self.cycle_max_s = max(self.cycle_max_s, cycle)
+            self.count += 1
+            self._cycle_start = None
+
+    def summary(self) -> dict[str, float]:
+        """Cycle and period p50 / p99 / max (ms) and the number of cycles seen."""
+        def ms(values: collections.deque[float], q: float) -> float:
+            ranked = sorted(values)
+            return round(ranked[min(len(ranked) - 1, int(q / 100 * len(ranked)))] * 1e3, 3) \
+                if ranked else 0.0
+        return {'cycles': self.count,
+                'cycle_ms_p50': ms(self.cycles_s, 50), 'cycle_ms_p99': ms(self.cycles_s, 99),
+                'cycle_ms_max': round(self.cycle_max_s * 1e3, 3),
+                'period_ms_p50': ms(self.periods_s, 50),
+                'period_ms_max': round(self.period_max_s * 1e3, 3)}
+
+
 class DxlEmulator:
     """The emulated bus on a pty; serve it on a thread with :meth:`start`.
 
@@ -314,6 +363,7 @@ class DxlEmulator:
         self.link = pathlib.Path(link) if link else None
         self.path_file = pathlib.Path(path_file) if path_file else None
         self._clock = clock
+        self.cycle_meter = BusCycleMeter()
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -402,6 +452,11 @@ class DxlEmulator:
         with self._lock:
             self.servos[dxl_id]._set(name, value)
 
+    def bus_cycles(self) -> dict[str, float]:
+        """The driver's cycles as measured on the wire (:class:`BusCycleMeter`)."""
+        with self._lock:
+            return self.cycle_meter.summary()
+
     def instruction_count(self, instruction: p.Instruction) -> int:
         with self._lock:
             return self.stats.instructions.get(instruction.name, 0)
@@ -458,13 +513,15 @@ class DxlEmulator:
                     if packet.instruction in p.Instruction._value2member_map_
                     else f'0x{packet.instruction:02X}')
             self.stats.instructions[name] = self.stats.instructions.get(name, 0) + 1
+            wire = (len(p.build_instruction(packet.id, packet.instruction, packet.params))
+                    * 10.0 / self.baud)
+            self.cycle_meter.observe(packet.instruction, packet.params,
+                                     received if received is not None else self._clock(), wire)
             replies = self._handle(packet, self._clock())
             faults = self.faults
         if self.pace and replies:
             # The instruction's own wire time and one latency-timer flush come before the
             # first reply; the rest follow back to back, as on the wire.
-            wire = (len(p.build_instruction(packet.id, packet.instruction, packet.params))
-                    * 10.0 / self.baud)
             spent = self._clock() - (received if received is not None else self._clock())
             first, rest = replies[0]
             replies = [(max(0.0, first + wire + self.usb_latency_s - spent), rest),

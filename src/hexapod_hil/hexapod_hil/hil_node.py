@@ -162,6 +162,7 @@ class HilSimNode(Node):
             'missing_ids': ','.join(str(i) for i in sorted(faults.missing_ids)),
             'imu_plugged': sim.imu.plugged, 'imu_lines_sent': sim.imu.lines_sent,
             'bus_replies_sent': sim.bus.stats.replies_sent,
+            **{f'bus_{k}': v for k, v in sim.bus.bus_cycles().items()},
             'torso_height_m': round(float(sim.ground_truth().position[2]), 4),
         }
         self._diagnostics.publish([self._diagnostics.status(

@@ -84,12 +84,18 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
         assert summary['iterations'] == default_config(smoke=True).stages[0].ppo.max_iterations
         assert summary['export_max_abs_error'] <= 1e-5
     assert (tmp_path / 'reward_stage1.png').is_file()
-    runner = PolicyRunner(tmp_path / 'stage3' / 'policy.onnx',
-                          PolicyContract.build(gait_period=RtmgParams().gait_period))
-    runner.obs[:] = 0.1
-    assert runner.run().value == 'ok'
+    calibrated = tmp_path / 'calibration' / 'policy.onnx'
+    for path in (tmp_path / 'stage3' / 'policy.onnx', calibrated):
+        runner = PolicyRunner(path, PolicyContract.build(gait_period=RtmgParams().gait_period))
+        runner.obs[:] = 0.1
+        assert runner.run().value == 'ok'
+    import onnx
+    meta = {p.key: p.value for p in onnx.load(str(calibrated)).metadata_props}
+    assert 'training.command_map' in meta and meta['hexapod.obs_layout_version']
+    fitted = calibrated.stat().st_mtime_ns
     # Resuming a finished run trains nothing more and keeps the files.
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
+    assert calibrated.stat().st_mtime_ns == fitted
 
 
 def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -> None:

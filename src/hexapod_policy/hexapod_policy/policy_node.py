@@ -130,6 +130,9 @@ class PolicyNode(Node):
         # Counters and diagnostics windows.
         self.steps = 0
         self.missed_deadlines = 0
+        #: messages counted on this side, for the other side to compare with its count
+        self.joint_states_received = 0
+        self.commands_published = 0
         self.rejected = {name: 0 for name in Input}
         self.last_rejection = ''
         self.last_latency_s = math.nan
@@ -205,6 +208,7 @@ class PolicyNode(Node):
                                   throttle_duration_sec=1.0)
 
     def _on_joint_states(self, msg: JointState) -> None:
+        self.joint_states_received += 1
         if msg.name != self._js_names:
             perm, why = _joint_permutation(msg.name)
             if perm is None:
@@ -399,6 +403,7 @@ class PolicyNode(Node):
         else:
             self._cmd_msg.header.stamp = self.get_clock().now().to_msg()
         self._effort_pub.publish(self._cmd_msg)
+        self.commands_published += 1
 
     # --- diagnostics -----------------------------------------------------------------
     def _on_diagnostics_timer(self) -> None:
@@ -435,6 +440,8 @@ class PolicyNode(Node):
             'missed_deadlines': self.missed_deadlines,
             'joint_states_stale_stamps': stale_stamps,
             'steps': self.steps,
+            'joint_states_received': self.joint_states_received,
+            'commands_published': self.commands_published,
             'cmd_vel_fresh': sup.command_fresh(now),
             'command_limit': ' '.join(f'{v:.3f}' for v in self._cmd_limit),
             'limits_from': self._trained_for_source,

@@ -1,0 +1,274 @@
+"""The robot graph through ``bringup hil``: the bus cycle on the wire, and a 10-minute soak.
+
+Issue 13 items 3 and 5, measured with the installed nodes as processes (``GraphRunner``
+on ``config/hil.yaml``, the robot's parameter files, only the two port links changed):
+
+* ``bus_cycle``: ``hil_sim`` + ``driver_node`` at 1, 2, 3 and 4 Mbit/s (both sides set
+  to the rate; the emulated servos pace their replies at it, plus the 1 ms USB latency
+  timer), torque on at zero current: the driver's cycle as the emulator's wire side
+  measures it (``BusCycleMeter``: state read to the end of the Sync Write after it) and
+  as the driver measures it (``bus_time_ms``).
+* ``soak``: the whole graph for ``HEXAPOD_BENCH_SOAK_S`` seconds (default 600) after the
+  stand-up, walking a circle (0.1 m/s forward, 0.3 rad/s): the driver's latest cycle
+  start after its schedule and the cycles more than 5 ms late; the policy's missed
+  deadlines and longest period; messages counted on both sides (the sender's count at
+  the moment of each receiver status, interpolated between the sender's statuses: the
+  difference is the loss plus what was in flight, one or two messages); each process's
+  resident memory after the first minute and at the end; safety transitions seen.
+
+Nodes run with the graph's real-time settings where the kernel grants them (root here).
+Nothing is asserted; figures go to out/bench/hil.json. ``HEXAPOD_BENCH_SOAK_S=0`` skips
+the soak.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import pathlib
+import tempfile
+import time
+import uuid
+
+import numpy as np
+
+from benchmarks.processes import cpu_times, steal_share
+
+LOG = logging.getLogger('bench_hil')
+BAUDS = (1_000_000, 2_000_000, 3_000_000, 4_000_000)
+BUS_WINDOW_S = 8.0
+START_S = 90.0
+
+
+class _Probe:
+    """Diagnostics of the graph's nodes (the latest, and a history), a cmd_vel publisher."""
+
+    def __init__(self, namespace: str) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Twist
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_srvs.srv import Trigger
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_hil_probe', namespace=namespace,
+                                      context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.prefix = namespace.strip('/') + '/'
+        self.latest: dict[str, tuple[str, dict[str, str]]] = {}
+        self.history: dict[str, list[tuple[float, dict[str, str]]]] = {}
+        self.transitions: list[str] = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        self.cmd = self.node.create_publisher(
+            Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.twist = Twist
+        self.enable_client = self.node.create_client(Trigger, 'policy_node/enable')
+        self.trigger = Trigger
+
+    def _on_diag(self, msg) -> None:
+        now = time.monotonic()
+        for s in msg.status:
+            if not s.name.startswith(self.prefix):
+                continue
+            name = s.name[len(self.prefix):]
+            values = {kv.key: kv.value for kv in s.values}
+            if name == 'policy_node: policy':
+                state = s.message.split(':')[0]
+                if not self.transitions or self.transitions[-1].split(':')[0] != state:
+                    self.transitions.append(s.message[:160])
+            self.latest[name] = (s.message, values)
+            self.history.setdefault(name, []).append((now, values))
+
+    def value(self, name: str, key: str) -> str:
+        return self.latest.get(name, ('', {}))[1].get(key, '')
+
+    def spin_until(self, done, limit_s: float, what: str) -> None:
+        deadline = time.monotonic() + limit_s
+        while not done():
+            self.executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'no {what} within {limit_s} s: {self.latest}')
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def enable(self) -> None:
+        """``policy_node/enable`` as an operator: again while it refuses."""
+        self.spin_until(self.enable_client.service_is_ready, START_S, 'enable service')
+        deadline = time.monotonic() + START_S
+        while True:
+            future = self.enable_client.call_async(self.trigger.Request())
+            self.spin_until(future.done, 30.0, 'enable answer')
+            if future.result().success:
+                return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'enable refused: {future.result().message}')
+            self.spin_for(0.5)
+
+    def close(self) -> None:
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _graph(tmp: pathlib.Path, names: tuple[str, ...], overrides: dict):
+    from hexapod_bringup.graph import GraphRunner, load_graph
+
+    graph = load_graph('hil')
+    graph = dataclasses.replace(graph, nodes=tuple(n for n in graph.nodes if n.name in names))
+    namespace = f'/bench_hil_{uuid.uuid4().hex[:8]}'
+    links = {'hil_sim': {'dxl_link': str(tmp / 'dxl'), 'imu_link': str(tmp / 'ebimu'),
+                         'diagnostics_period': 1.0},
+             'driver_node': {'port': str(tmp / 'dxl')}, 'imu_node': {'port': str(tmp / 'ebimu')}}
+    node_overrides = {n: {**links.get(n, {}), **overrides.get(n, {})} for n in names}
+    runner = GraphRunner(graph, namespace=namespace, log_dir=tmp / 'logs',
+                         node_overrides={k: v for k, v in node_overrides.items() if v})
+    return runner, namespace
+
+
+def bus_cycle(baud: int) -> dict:
+    """The driver's cycle at ``baud``, wire side and driver side."""
+    with tempfile.TemporaryDirectory(prefix='bench_hil_bus_') as tmp:
+        runner, namespace = _graph(pathlib.Path(tmp), ('hil_sim', 'driver_node'),
+                                   {'hil_sim': {'baud_rate': baud},
+                                    'driver_node': {'baud_rate': baud}})
+        probe = _Probe(namespace)
+        try:
+            runner.start()
+            probe.spin_until(lambda: probe.value('hil_sim: simulation', 'torque_enabled')
+                             == '18', START_S, 'driver armed')
+            probe.spin_for(BUS_WINDOW_S)
+            sim = probe.latest['hil_sim: simulation'][1]
+            bus = probe.latest['driver_node: bus'][1]
+            return {
+                'wire_cycle_ms_p50': float(sim['bus_cycle_ms_p50']),
+                'wire_cycle_ms_p99': float(sim['bus_cycle_ms_p99']),
+                'wire_cycle_ms_max': float(sim['bus_cycle_ms_max']),
+                'wire_period_ms_p50': float(sim['bus_period_ms_p50']),
+                'driver_bus_time_ms_p50': float(bus['bus_time_ms_p50']),
+                'driver_bus_time_ms_max': float(bus['bus_time_ms_max']),
+                'driver_rate_hz': float(bus['rate_hz_measured']),
+                'timeouts': int(bus['timeouts']), 'fast_sync_read': bus['fast_sync_read']}
+        finally:
+            runner.stop()
+            probe.close()
+
+
+def _rss_kb(pid: int) -> int | None:
+    try:
+        for line in pathlib.Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def _loss(sender: list[tuple[float, dict[str, str]]], sent_key: str,
+          receiver: list[tuple[float, dict[str, str]]], got_key: str) -> dict:
+    """Sender's count interpolated at each receiver status, minus the receiver's count."""
+    ts = np.array([t for t, _ in sender])
+    sent = np.array([float(v[sent_key]) for _, v in sender])
+    rows = [(t, float(v[got_key])) for t, v in receiver if ts[0] <= t <= ts[-1]]
+    if not rows:
+        return {'samples': 0}
+    diff = np.array([np.interp(t, ts, sent) - got for t, got in rows])
+    return {'samples': len(rows), 'sent_minus_received_max': round(float(diff.max()), 1),
+            'sent_minus_received_final': round(float(diff[-1]), 1),
+            'sent_final': int(sent[-1]), 'received_final': int(rows[-1][1])}
+
+
+def soak(duration_s: float) -> dict:
+    """The whole graph walking for ``duration_s`` after the stand-up."""
+    names = ('hil_sim', 'driver_node', 'imu_node', 'policy_node')
+    with tempfile.TemporaryDirectory(prefix='bench_hil_soak_') as tmp:
+        runner, namespace = _graph(pathlib.Path(tmp), names, {})
+        probe = _Probe(namespace)
+        try:
+            runner.start()
+            probe.spin_until(lambda: probe.value('hil_sim: simulation', 'torque_enabled')
+                             == '18' and probe.value('driver_node: bus', 'state') == 'active',
+                             START_S, 'driver armed')
+            probe.enable()
+            probe.spin_until(lambda: probe.value('policy_node: policy', 'state') == 'active',
+                             30.0, 'policy active')
+            probe.spin_for(3.0)  # the stand-up
+            twist = probe.twist()
+            twist.linear.x, twist.angular.z = 0.1, 0.3
+            pids = runner.pids()
+            rss: dict[str, dict[str, int | None]] = {n: {} for n in names}
+            start = time.monotonic()
+            cpu0 = cpu_times()
+            probe.history.clear()
+            next_rss, next_cmd = start + 60.0, start
+            while (now := time.monotonic()) - start < duration_s:
+                if now >= next_cmd:
+                    probe.cmd.publish(twist)
+                    next_cmd = now + 0.1
+                if now >= next_rss:
+                    for n in names:
+                        rss[n].setdefault('after_60s_kb', _rss_kb(pids[n]))
+                    next_rss = float('inf')
+                probe.executor.spin_once(timeout_sec=0.02)
+                if runner.poll() is not None:
+                    raise RuntimeError(f'graph stopped: {runner.poll()}')
+            for n in names:
+                rss[n]['end_kb'] = _rss_kb(pids[n])
+                a, b = rss[n].get('after_60s_kb'), rss[n]['end_kb']
+                rss[n]['growth_kb'] = (b - a) if a is not None and b is not None else None
+            hist = probe.history
+            bus, pol = hist['driver_node: bus'], hist['policy_node: policy']
+            sim = probe.latest['hil_sim: simulation'][1]
+            last_bus, last_pol = bus[-1][1], pol[-1][1]
+            periods = [float(v['loop_period_max_s']) for _, v in pol]
+            return {
+                'duration_s': round(time.monotonic() - start, 1),
+                'steal_share': steal_share(cpu0),
+                'driver': {k: last_bus[k] for k in (
+                    'state', 'late_max_ms', 'late_over_5ms', 'overruns', 'cycles',
+                    'failed_cycles', 'timeouts', 'cycle_time_ms_max', 'rate_hz_measured')},
+                'policy': {'state': last_pol['state'],
+                           'missed_deadlines': last_pol['missed_deadlines'],
+                           'loop_period_max_ms': round(max(periods) * 1e3, 3),
+                           'steps': last_pol['steps']},
+                'commands': _loss(pol, 'commands_published', bus, 'commands_received'),
+                'joint_states': _loss(bus, 'joint_states_published', pol,
+                                      'joint_states_received'),
+                'wire': {k: sim[k] for k in sim if k.startswith('bus_')},
+                'physics': {k: sim[k] for k in ('real_time_factor', 'resyncs', 'max_lag_ms',
+                                                'torso_height_m')},
+                'rss': rss,
+                'policy_transitions': probe.transitions,
+            }
+        finally:
+            runner.stop()
+            probe.close()
+
+
+def main(out_dir: pathlib.Path) -> dict:
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    figures: dict = {'bus_cycle': {}}
+    for baud in BAUDS:
+        figures['bus_cycle'][f'{baud // 1_000_000}M'] = bus_cycle(baud)
+        LOG.info('%d Mbit/s: %s', baud // 1_000_000, figures['bus_cycle'][f'{baud // 1_000_000}M'])
+    soak_s = float(os.environ.get('HEXAPOD_BENCH_SOAK_S', '600'))
+    if soak_s > 0:
+        figures['soak'] = soak(soak_s)
+        LOG.info('soak: %s', figures['soak'])
+    return figures
+
+
+if __name__ == '__main__':
+    import json
+    import sys
+    logging.basicConfig(level=logging.INFO, format='%(name)s: %(message)s')
+    out = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else 'out/bench')
+    out.mkdir(parents=True, exist_ok=True)
+    result = main(out)
+    (out / 'hil.json').write_text(json.dumps(result, indent=2) + '\n')

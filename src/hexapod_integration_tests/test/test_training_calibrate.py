@@ -1,0 +1,64 @@
+"""The command map of ``training.calibrate``: its fit, its torch twin, its ONNX."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from training.calibrate import CommandMap, PiecewiseLinear, fit, fitting_commands
+from training.config import CalibrationConfig
+
+CFG = CalibrationConfig()
+
+
+def robot(mapped: np.ndarray) -> np.ndarray:
+    """A robot whose every axis has a dead zone that vanishes once another axis moves, a
+    gain off one, and a yaw from strafing and from walking."""
+    dead, gain = np.array([0.02, 0.025, 0.07]), np.array([1.05, 0.95, 1.0])
+    s = np.clip(np.abs(mapped) / np.array([0.06, 0.03, 0.15]), 0, 1)
+    others = np.stack([np.maximum(s[:, 1], s[:, 2]), np.maximum(s[:, 0], s[:, 2]),
+                       np.maximum(s[:, 0], s[:, 1])], axis=1)
+    out = np.sign(mapped) * np.maximum(np.abs(mapped) - dead * (1 - others), 0.0) * gain
+    out[:, 2] += -0.25 * mapped[:, 1] + 0.05 * np.abs(mapped[:, 0])
+    return out
+
+
+def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None:
+    cfg = dataclasses.replace(CFG, iterations=10)
+    cmap, history = fit(lambda m, c: robot(m(c)), cfg)
+    assert history[0]['within_alone'] < 0.5  # uncalibrated: most commands miss
+    commands, _ = fitting_commands(cfg)
+    rng = np.random.default_rng(1)  # and commands it was not fitted on
+    others = rng.uniform([-0.2, -0.1, -0.5], [0.2, 0.1, 0.5], (40, 3))
+    others[:20] *= np.eye(3)[rng.integers(0, 3, 20)]  # half of them along one axis
+    for c in (commands, others):
+        achieved = robot(cmap(c))
+        tolerance = np.maximum(0.1 * np.abs(c), [0.01, 0.01, 0.03])
+        assert (np.abs(achieved - c) <= tolerance + 0.01).all(), np.abs(achieved - c).max(0)
+    translation = (commands[:, 2] == 0) & (np.count_nonzero(commands, axis=1) == 1)
+    assert np.abs(robot(cmap(commands[translation]))[:, 2]).max() < 0.01
+    x = np.linspace(-0.1, 0.1, 21)  # odd lateral maps: the robot is left-right symmetric
+    np.testing.assert_allclose(cmap.alone[1](x), -cmap.alone[1](-x), atol=1e-12)
+
+
+def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
+    def pl(*pairs: tuple[float, float]) -> PiecewiseLinear:
+        return PiecewiseLinear(tuple(k for k, _ in pairs), tuple(v for _, v in pairs))
+    cmap = CommandMap(
+        (pl((-0.2, -0.23), (0.0, 0.0), (0.1, 0.12), (0.2, 0.21)),
+         pl((-0.1, -0.13), (0.0, 0.0), (0.1, 0.13)),
+         pl((-0.5, -0.55), (-0.1, -0.18), (0.0, 0.0), (0.1, 0.18), (0.5, 0.55))),
+        (pl((-0.2, -0.2), (0.0, 0.0), (0.2, 0.22)), pl((-0.1, -0.09), (0.0, 0.0), (0.1, 0.09)),
+         pl((-0.5, -0.5), (0.0, 0.0), (0.5, 0.48))),
+        pl((-0.2, 0.01), (0.0, 0.0), (0.2, -0.02)), pl((-0.1, 0.02), (0.0, 0.0), (0.1, -0.02)),
+        (0.06, 0.03, 0.15))
+    rng = np.random.default_rng(0)
+    commands = rng.uniform([-0.3, -0.15, -0.7], [0.3, 0.15, 0.7], (500, 3))  # past the ends
+    commands[:100] *= np.eye(3)[rng.integers(0, 3, 100)]
+    expected = cmap(commands)
+    got = cmap.torch(torch.from_numpy(commands)).numpy()
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    np.testing.assert_allclose(CommandMap.from_json(cmap.to_json())(commands), expected,
+                               atol=1e-5)
+    assert cmap(np.zeros(3)) == pytest.approx([0.0, 0.0, 0.0])

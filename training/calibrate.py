@@ -1,0 +1,305 @@
+"""Command calibration: the operator's command -> the command the network is given.
+
+Every v6 policy walks a command with a steady shortfall that is nearly the same offset at
+every speed (v6b: lateral 0.04 / 0.06 / 0.08 / 0.10 m/s -> 0.015 / 0.031 / 0.052 / 0.075,
+yaw 0.1 / 0.2 / 0.3 rad/s -> 0.03 / 0.12 / 0.24) and a yaw rate that grows with the lateral
+speed (0.1 m/s left turns it at -0.024 rad/s). The network does reach the commanded
+velocities, at larger commands. A :class:`CommandMap` is the inverse of that response,
+fitted in simulation on commands and robots apart from the sweep's: each axis through
+a piecewise-linear map of itself, and the yaw command plus a piecewise-linear offset of
+each translation (to cancel the yaw under pure translation). The map is baked into the
+exported ONNX in front of the network (:func:`calibrated_module`), so the file keeps
+the observation contract (slice 6:9 is the operator's command) and a third party sees
+the calibrated behaviour with nothing to add.
+
+The fit is a damped fixed-point iteration: hold every fitting command with the current
+map, measure the achieved body velocity (nominal robot and randomised robots, averaged),
+move each knot by ``step x (commanded - achieved)``; lateral and yaw maps are kept odd
+(the robot is left-right symmetric), forward and backward apart.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import pathlib
+from typing import Callable
+
+import numpy as np
+
+from training.config import CalibrationConfig
+
+LOG = logging.getLogger('training.calibrate')
+
+AXES = ('vx', 'vy', 'wz')
+
+
+@dataclasses.dataclass(frozen=True)
+class PiecewiseLinear:
+    """``y(x)``: linear between ``knots`` (increasing), constant beyond the ends."""
+
+    knots: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return np.interp(x, self.knots, self.values)
+
+    def torch(self, x):
+        """The same map with torch operations an ONNX export keeps (clip, relu, sums)."""
+        import torch
+
+        k, v = self.knots, self.values
+        slopes = [(v[i + 1] - v[i]) / (k[i + 1] - k[i]) for i in range(len(k) - 1)]
+        xc = torch.clamp(x, k[0], k[-1])
+        y = v[0] + slopes[0] * (xc - k[0])
+        for i in range(1, len(k) - 1):
+            y = y + (slopes[i] - slopes[i - 1]) * torch.relu(xc - k[i])
+        return y
+
+    def to_dict(self) -> dict:
+        return {'knots': list(self.knots), 'values': [round(float(v), 6) for v in self.values]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> 'PiecewiseLinear':
+        return cls(tuple(data['knots']), tuple(data['values']))
+
+
+def _signed_knots(levels: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(sorted({0.0, *levels, *(-v for v in levels)}))
+
+
+def _identity(levels: tuple[float, ...]) -> PiecewiseLinear:
+    knots = _signed_knots(levels)
+    return PiecewiseLinear(knots, knots)
+
+
+def _zero(levels: tuple[float, ...]) -> PiecewiseLinear:
+    knots = _signed_knots(levels)
+    return PiecewiseLinear(knots, tuple(0.0 for _ in knots))
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandMap:
+    """The operator's ``(vx, vy, wz)`` -> the network's.
+
+    Axis ``i`` goes through ``alone[i]`` when it is the only one commanded and through
+    ``moving[i]`` once another axis moves (the shortfall of a small command is that of a
+    gait that barely moves: a robot already walking forward strafes 0.05 m/s without
+    it), blended by ``a_i = clip(max_{j != i} |c_j| / blend_j, 0, 1)``; the yaw command
+    also gets an offset of each translation (``wz_from_vx``, ``wz_from_vy``).
+    """
+
+    alone: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
+    moving: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
+    wz_from_vx: PiecewiseLinear
+    wz_from_vy: PiecewiseLinear
+    blend: tuple[float, float, float]
+
+    @classmethod
+    def identity(cls, cfg: CalibrationConfig) -> 'CommandMap':
+        levels = (cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)
+        maps = tuple(_identity(v) for v in levels)
+        return cls(maps, maps, _zero(cfg.vx_levels), _zero(cfg.vy_levels), cfg.blend)
+
+    def activity(self, command: np.ndarray) -> np.ndarray:
+        """(N, 3) the blend weight ``a_i`` of each axis."""
+        s = np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
+        return np.stack([np.maximum(s[:, 1], s[:, 2]), np.maximum(s[:, 0], s[:, 2]),
+                         np.maximum(s[:, 0], s[:, 1])], axis=1)
+
+    def __call__(self, command: np.ndarray) -> np.ndarray:
+        c = np.atleast_2d(np.asarray(command, dtype=np.float64))
+        a = self.activity(c)
+        out = np.stack([(1 - a[:, i]) * self.alone[i](c[:, i]) + a[:, i] * self.moving[i](c[:, i])
+                        for i in range(3)], axis=1)
+        out[:, 2] += self.wz_from_vx(c[:, 0]) + self.wz_from_vy(c[:, 1])
+        return out.reshape(np.shape(command))
+
+    def torch(self, command):
+        import torch
+
+        cols = [command[:, i:i + 1] for i in range(3)]
+        s = [torch.clamp(torch.abs(c) / b, 0.0, 1.0) for c, b in zip(cols, self.blend)]
+        a = [torch.maximum(s[1], s[2]), torch.maximum(s[0], s[2]), torch.maximum(s[0], s[1])]
+        out = [(1 - a[i]) * self.alone[i].torch(cols[i]) + a[i] * self.moving[i].torch(cols[i])
+               for i in range(3)]
+        out[2] = out[2] + self.wz_from_vx.torch(cols[0]) + self.wz_from_vy.torch(cols[1])
+        return torch.cat(out, dim=1)
+
+    def to_json(self) -> str:
+        return json.dumps({'alone': [f.to_dict() for f in self.alone],
+                           'moving': [f.to_dict() for f in self.moving],
+                           'wz_from_vx': self.wz_from_vx.to_dict(),
+                           'wz_from_vy': self.wz_from_vy.to_dict(),
+                           'blend': list(self.blend)})
+
+    @classmethod
+    def from_json(cls, text: str) -> 'CommandMap':
+        d = json.loads(text)
+        return cls(tuple(PiecewiseLinear.from_dict(f) for f in d['alone']),  # type: ignore
+                   tuple(PiecewiseLinear.from_dict(f) for f in d['moving']),  # type: ignore
+                   PiecewiseLinear.from_dict(d['wz_from_vx']),
+                   PiecewiseLinear.from_dict(d['wz_from_vy']), tuple(d['blend']))
+
+
+def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(M, 3) commands and (M,) the axis each sweeps: every axis at every fitting level,
+    both signs, alone (first) and beside each other axis at ``cfg.moving_with``."""
+    alone, combined, axes_alone, axes_combined = [], [], [], []
+    for axis, levels in enumerate((cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)):
+        for level in levels:
+            for sign in (1.0, -1.0):
+                c = np.zeros(3)
+                c[axis] = sign * level
+                alone.append(c)
+                axes_alone.append(axis)
+                for other in range(3):
+                    if other != axis:
+                        d = c.copy()
+                        d[other] = cfg.moving_with[other]
+                        combined.append(d)
+                        axes_combined.append(axis)
+    return np.array(alone + combined), np.array(axes_alone + axes_combined)
+
+
+def _update(f: PiecewiseLinear, at: np.ndarray, error: np.ndarray, step: float,
+            odd: bool, limit: float) -> PiecewiseLinear:
+    """Move the knots at ``at`` by ``step x`` the mean error there (odd: the mean of +x
+    and -x)."""
+    values = np.array(f.values)
+    knots = np.array(f.knots)
+    nearest = np.abs(knots[None, :] - np.asarray(at)[:, None]).argmin(axis=1)
+    for i in np.unique(nearest):
+        values[i] += step * float(np.mean(np.asarray(error)[nearest == i]))
+    if odd:
+        values = 0.5 * (values - values[::-1])  # knots are symmetric about 0
+    return PiecewiseLinear(f.knots, tuple(np.clip(values, -limit, limit)))
+
+
+Measure = Callable[['CommandMap', np.ndarray], np.ndarray]
+
+
+def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict]]:
+    """Fit the map; ``measure(map, commands)`` returns the achieved (M, 3) velocities."""
+    cmap = CommandMap.identity(cfg)
+    commands, swept = fitting_commands(cfg)
+    alone = np.count_nonzero(commands, axis=1) == 1
+    history = []
+    for it in range(cfg.iterations):
+        achieved = measure(cmap, commands)
+        err = commands - achieved
+        within = np.abs(err) <= np.maximum(0.1 * np.abs(commands), (0.01, 0.01, 0.03))
+        history.append({'iteration': it, 'within': round(float(within.all(axis=1).mean()), 4),
+                        'within_alone': round(float(within[alone].all(axis=1).mean()), 4),
+                        'mean_abs_error': np.abs(err).mean(axis=0).round(4).tolist()})
+        LOG.info('calibration %d: %.0f %% of the fitting commands within tolerance (%.0f %% '
+                 'alone), mean |error| %s', it, 100 * history[-1]['within'],
+                 100 * history[-1]['within_alone'], history[-1]['mean_abs_error'])
+        maps: dict[str, list[PiecewiseLinear]] = {'alone': [], 'moving': []}
+        for key, rows_of in (('alone', alone), ('moving', ~alone)):
+            for axis in range(3):
+                rows = rows_of & (swept == axis)
+                maps[key].append(_update(getattr(cmap, key)[axis], commands[rows, axis],
+                                         err[rows, axis], cfg.step, odd=axis != 0,
+                                         limit=cfg.limits[axis]))
+        offsets = []
+        for axis, f in ((0, cmap.wz_from_vx), (1, cmap.wz_from_vy)):
+            rows = alone & (swept == axis)
+            offsets.append(_update(f, commands[rows, axis], -achieved[rows, 2], cfg.step,
+                                   odd=axis == 1, limit=cfg.limits[2]))
+        cmap = CommandMap(tuple(maps['alone']), tuple(maps['moving']),  # type: ignore
+                          offsets[0], offsets[1], cfg.blend)
+    return cmap, history
+
+
+def with_map(policy, cmap: CommandMap):
+    """The batch policy function ``policy`` given the mapped command (numpy, for fitting)."""
+    from hexapod_policy.observation import SLICE_COMMAND, ObservationSpec
+
+    scale = np.asarray(ObservationSpec().command_scale, dtype=np.float32)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        mapped = obs.copy()
+        mapped[:, SLICE_COMMAND] = cmap(obs[:, SLICE_COMMAND] / scale) * scale
+        return policy(mapped)
+    return act
+
+
+def simulated_measure(policy, cfg: CalibrationConfig) -> Measure:
+    """``measure`` over MuJoCo: the nominal robot and ``cfg.robots`` randomised ones."""
+    from training.tracking import hold_commands
+
+    def measure(cmap: CommandMap, commands: np.ndarray) -> np.ndarray:
+        act = with_map(policy, cmap)
+        nominal = hold_commands(act, commands, hold_s=cfg.hold_s, seed=cfg.seed).achieved
+        rand = hold_commands(act, np.repeat(commands, cfg.robots, axis=0), hold_s=cfg.hold_s,
+                             randomized=True, noise=True, seed=cfg.seed + 1).achieved
+        rand_mean = rand.reshape(len(commands), cfg.robots, 3).mean(axis=1)
+        return 0.5 * (nominal + rand_mean)
+    return measure
+
+
+def _map_module(cmap: CommandMap):
+    """obs -> obs with the command slice mapped (physical units in between), as torch."""
+    import torch
+
+    from hexapod_policy.observation import SLICE_COMMAND, ObservationSpec
+
+    class MapObservation(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer('scale', torch.tensor(ObservationSpec().command_scale,
+                                                       dtype=torch.float32)[None, :])
+
+        def forward(self, obs):
+            command = obs[:, SLICE_COMMAND] / self.scale
+            mapped = cmap.torch(command) * self.scale
+            return torch.cat([obs[:, :SLICE_COMMAND.start], mapped,
+                              obs[:, SLICE_COMMAND.stop:]], dim=1)
+    return MapObservation().eval()
+
+
+def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Path,
+                    extra: dict[str, str] | None = None) -> pathlib.Path:
+    """Write ``policy_path``'s network with ``cmap`` in front of it to ``out``: the same
+    input ``obs`` [1, 65] and output ``actions``, the same contract metadata, plus
+    ``training.command_map`` (the map as JSON) and ``extra``."""
+    import io
+
+    import onnx
+    import torch
+    from onnx import compose
+
+    from hexapod_policy.observation import OBS_DIM
+
+    policy = onnx.load(str(policy_path))
+    buffer = io.BytesIO()
+    opset = next(o.version for o in policy.opset_import if o.domain in ('', 'ai.onnx'))
+    torch.onnx.export(_map_module(cmap), (torch.zeros(1, OBS_DIM),), buffer,
+                      opset_version=opset, input_names=['obs'], output_names=['obs_mapped'],
+                      dynamo=False)
+    front = onnx.load_from_string(buffer.getvalue())
+    front.ir_version = policy.ir_version
+    merged = compose.merge_models(front, policy, io_map=[('obs_mapped', 'obs')],
+                                  prefix2='policy/')
+    merged.graph.input[0].name = 'obs'
+    assert merged.graph.output[0].name == 'policy/actions'
+    _rename_output(merged, 'policy/actions', 'actions')
+    del merged.metadata_props[:]
+    for prop in policy.metadata_props:
+        merged.metadata_props.add(key=prop.key, value=prop.value)
+    for key, value in {'training.command_map': cmap.to_json(), **(extra or {})}.items():
+        merged.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(merged)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    onnx.save(merged, str(out))
+    return out
+
+
+def _rename_output(model, old: str, new: str) -> None:
+    for node in model.graph.node:
+        node.output[:] = [new if o == old else o for o in node.output]
+    for output in model.graph.output:
+        if output.name == old:
+            output.name = new
