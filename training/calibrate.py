@@ -14,8 +14,9 @@ the calibrated behaviour with nothing to add.
 
 The fit is a damped fixed-point iteration: hold every fitting command with the current
 map, measure the achieved body velocity (nominal robot and randomised robots, averaged),
-move each knot by ``step x (commanded - achieved)``; lateral and yaw maps are kept odd
-(the robot is left-right symmetric), forward and backward apart.
+move each knot by ``step x (commanded - achieved)``. Each sign has knots of its own: the
+robot is left-right symmetric, the trained network only nearly so (v6e strafes 0.1 m/s
+right at 0.091 and left at 0.087 m/s), and the map evens that out too.
 """
 
 from __future__ import annotations
@@ -155,25 +156,22 @@ def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
                 alone.append(c)
                 axes_alone.append(axis)
                 for other in range(3):
-                    if other != axis:
+                    for other_sign in ((1.0, -1.0) if other != axis else ()):
                         d = c.copy()
-                        d[other] = cfg.moving_with[other]
+                        d[other] = other_sign * cfg.moving_with[other]
                         combined.append(d)
                         axes_combined.append(axis)
     return np.array(alone + combined), np.array(axes_alone + axes_combined)
 
 
 def _update(f: PiecewiseLinear, at: np.ndarray, error: np.ndarray, step: float,
-            odd: bool, limit: float) -> PiecewiseLinear:
-    """Move the knots at ``at`` by ``step x`` the mean error there (odd: the mean of +x
-    and -x)."""
+            limit: float) -> PiecewiseLinear:
+    """Move the knots at ``at`` by ``step x`` the mean error there."""
     values = np.array(f.values)
     knots = np.array(f.knots)
     nearest = np.abs(knots[None, :] - np.asarray(at)[:, None]).argmin(axis=1)
     for i in np.unique(nearest):
         values[i] += step * float(np.mean(np.asarray(error)[nearest == i]))
-    if odd:
-        values = 0.5 * (values - values[::-1])  # knots are symmetric about 0
     return PiecewiseLinear(f.knots, tuple(np.clip(values, -limit, limit)))
 
 
@@ -201,13 +199,12 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
             for axis in range(3):
                 rows = rows_of & (swept == axis)
                 maps[key].append(_update(getattr(cmap, key)[axis], commands[rows, axis],
-                                         err[rows, axis], cfg.step, odd=axis != 0,
-                                         limit=cfg.limits[axis]))
+                                         err[rows, axis], cfg.step, cfg.limits[axis]))
         offsets = []
         for axis, f in ((0, cmap.wz_from_vx), (1, cmap.wz_from_vy)):
             rows = alone & (swept == axis)
             offsets.append(_update(f, commands[rows, axis], -achieved[rows, 2], cfg.step,
-                                   odd=axis == 1, limit=cfg.limits[2]))
+                                   cfg.limits[2]))
         cmap = CommandMap(tuple(maps['alone']), tuple(maps['moving']),  # type: ignore
                           offsets[0], offsets[1], cfg.blend)
     return cmap, history

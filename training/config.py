@@ -277,14 +277,14 @@ class CalibrationConfig:
     """Fixed-point iterations (each holds every fitting command once)."""
     step: float = 0.8
     """Share of the measured error each iteration moves a knot by."""
-    robots: int = 6
+    robots: int = 4
     """Randomised robots per command (training ranges, observation noise), beside the
     nominal robot; the achieved velocity is the mean of nominal and randomised."""
     hold_s: float = 8.0
     """How long each command is held; achieved = mean over whole gait cycles from 2 s."""
     moving_with: tuple[float, float, float] = (0.12, 0.06, 0.3)
-    """The other axis's command when an axis is fitted beside another one moving (m/s,
-    m/s, rad/s): apart from the sweep's combined commands."""
+    """The other axis's command (both signs) when an axis is fitted beside another one
+    moving (m/s, m/s, rad/s): apart from the sweep's combined commands."""
     blend: tuple[float, float, float] = (0.06, 0.03, 0.15)
     """|command| of an axis at which the others count as "beside a moving axis" (the
     map blends from their alone map to their moving map up to it)."""
@@ -350,11 +350,13 @@ def default_config(smoke: bool = False) -> TrainConfig:
                                      symmetry='augment')
     # Policy v6c: stage 3 fine-tunes stage 2's policy where v6b fell short (small and
     # single-axis commands, yaw drift), at half stage 2's learning rate.
-    # Policy v6e: its robots start spread over every level (stage 2 ended at 4.8 of 5).
+    # Policy v6f: its robots start spread over levels 0-3 (0-36 mm rises; the curriculum
+    # takes them higher): v6c started all on level 0 and stalled on 2 of 20 descents (the
+    # 60 mm course), v6e spread over all six and stalled on 4 of 13 ascents (36 mm).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=5))
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)

@@ -16,12 +16,13 @@ received with ``fastSyncReadRx`` / ``readRx`` of the packet handler, which keep 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
 import pathlib
 import termios
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import serial
@@ -162,6 +163,11 @@ def usb_latency_timer_ms(port_name: str) -> int | None:
         return int(path.read_text().strip())
     except (OSError, ValueError):
         return None
+
+
+#: Retries of each start-up transaction (ping, configure): the cycle's own reads retry
+#: ``retries`` times (default 2), where a late answer matters more than a lost one.
+STARTUP_RETRIES = 5
 
 
 class DxlBus:
@@ -333,6 +339,18 @@ class DxlBus:
             raise CommError(f'{what} failed on IDs {failed}: {detail}', failed)
 
     # --- start-up -----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _patient(self) -> Iterator[None]:
+        """Start-up transactions retry :data:`STARTUP_RETRIES` times: nothing waits on them,
+        and a reply lost to a busy host (seen on the HIL graph under load) would otherwise
+        fail the whole configure."""
+        retries = self.retries
+        self.retries = max(retries, STARTUP_RETRIES)
+        try:
+            yield
+        finally:
+            self.retries = retries
+
     def ping_all(self) -> dict[int, tuple[int, int]]:
         """Ping every ID; return ``{id: (model_number, firmware)}``.
 
@@ -345,7 +363,8 @@ class DxlBus:
             model, _, _ = self._transact('ping', dxl_id, self.ph.ping)
             found[dxl_id] = (model, self.read_item(dxl_id, 'firmware_version'))
 
-        self._for_each('ping', self.ids, ping)
+        with self._patient():
+            self._for_each('ping', self.ids, ping)
         wrong = {i: m for i, (m, _) in found.items() if m != self.model.model_number}
         if wrong:
             raise ModelMismatchError(
@@ -359,6 +378,11 @@ class DxlBus:
         return found
 
     def configure(self, config: ServoConfig) -> dict[int, dict[str, int]]:
+        """:meth:`_configure` with the start-up retries."""
+        with self._patient():
+            return self._configure(config)
+
+    def _configure(self, config: ServoConfig) -> dict[int, dict[str, int]]:
         """Torque off, write the configuration, read it back; return what servos hold.
 
         EEPROM items are written only when they differ (EEPROM has finite write

@@ -28,6 +28,7 @@ import numpy as np
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.diagnostics import KIND_DYNAMIXEL, DiagnosticsPublisher, Level, \
     hardware_id
+from hexapod_description.lifecycle import refuse_unavailable_transitions
 from hexapod_description.params import Param, ParameterError, ParamTable
 from hexapod_description.ros_spin import run_node
 from hexapod_description.safety import SafetyState
@@ -189,6 +190,7 @@ class DriverNode(LifecycleNode):
 
     def __init__(self, node_name: str = 'driver_node', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        refuse_unavailable_transitions(self)
         self._lock = threading.Lock()  # bus access: I/O thread vs services/transitions
         self._lifecycle = 'unconfigured'
         self._error = ''  # why the node is unconfigured, when it is for a reason

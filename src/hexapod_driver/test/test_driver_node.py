@@ -303,6 +303,10 @@ def test_unplugged_adapter_is_an_error_state_and_reconnects_on_request(rig: Rig)
                       and rig.probe.bus_status(), 'diagnostics naming the lost port')
     assert status.level == DiagnosticStatus.ERROR
     assert rig.driver.alive()
+    # A transition the state does not have is refused, and the node keeps running
+    # (rclpy's own change_state raised inside the executor and killed it).
+    assert not rig.probe.transition(Transition.TRANSITION_ACTIVATE)
+    assert rig.driver.alive() and rig.probe.lifecycle_state() == 'unconfigured'
     rig.emulator = DxlEmulator(IDS, link=rig.link, reboot_time_s=0.05)
     rig.emulator.start()
     assert rig.probe.transition(Transition.TRANSITION_CONFIGURE)

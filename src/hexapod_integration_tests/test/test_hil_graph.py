@@ -145,9 +145,10 @@ class Rig:
             if self.probe.status[bus][2].get('lifecycle') != 'unconfigured':
                 break
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                self.call(self.probe.lifecycle_client,
-                          ChangeState.Request(transition=Transition(id=transition)),
-                          'driver_node/change_state')
+                if not self.call(self.probe.lifecycle_client,
+                                 ChangeState.Request(transition=Transition(id=transition)),
+                                 'driver_node/change_state').success:
+                    break  # configure failed again: the next round configures
             self.probe.status.pop(bus)
             self.spin_until(lambda: bus in self.probe.status, STEP_S, 'a driver status')
         self.spin_until(lambda: self.probe.hil('torque_enabled') == '18'

@@ -20,6 +20,7 @@ def robot(mapped: np.ndarray) -> np.ndarray:
     others = np.stack([np.maximum(s[:, 1], s[:, 2]), np.maximum(s[:, 0], s[:, 2]),
                        np.maximum(s[:, 0], s[:, 1])], axis=1)
     out = np.sign(mapped) * np.maximum(np.abs(mapped) - dead * (1 - others), 0.0) * gain
+    out[:, 1] *= np.where(mapped[:, 1] < 0, 0.9, 1.0)  # strafes right slower than left
     out[:, 2] += -0.25 * mapped[:, 1] + 0.05 * np.abs(mapped[:, 0])
     return out
 
@@ -38,8 +39,8 @@ def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None
         assert (np.abs(achieved - c) <= tolerance + 0.01).all(), np.abs(achieved - c).max(0)
     translation = (commands[:, 2] == 0) & (np.count_nonzero(commands, axis=1) == 1)
     assert np.abs(robot(cmap(commands[translation]))[:, 2]).max() < 0.01
-    x = np.linspace(-0.1, 0.1, 21)  # odd lateral maps: the robot is left-right symmetric
-    np.testing.assert_allclose(cmap.alone[1](x), -cmap.alone[1](-x), atol=1e-12)
+    mirror = robot(cmap(np.array([[0.0, 0.08, 0.0], [0.0, -0.08, 0.0]])))[:, 1]
+    assert abs(mirror[0] + mirror[1]) < 0.05 * 0.08  # the asymmetry evened out
 
 
 def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
