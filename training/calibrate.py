@@ -166,12 +166,21 @@ def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
 
 def _update(f: PiecewiseLinear, at: np.ndarray, error: np.ndarray, step: float,
             limit: float) -> PiecewiseLinear:
-    """Move the knots at ``at`` by ``step x`` the mean error there."""
-    values = np.array(f.values)
+    """Move the knots by ``step x`` the errors measured at ``at``, each error shared
+    between the two knots around it by its interpolation weights (a weighted mean per
+    knot)."""
     knots = np.array(f.knots)
-    nearest = np.abs(knots[None, :] - np.asarray(at)[:, None]).argmin(axis=1)
-    for i in np.unique(nearest):
-        values[i] += step * float(np.mean(np.asarray(error)[nearest == i]))
+    values = np.array(f.values)
+    x = np.clip(np.asarray(at, dtype=np.float64), knots[0], knots[-1])
+    j = np.clip(np.searchsorted(knots, x, side='right') - 1, 0, len(knots) - 2)
+    w = (x - knots[j]) / (knots[j + 1] - knots[j])
+    num, den = np.zeros(len(knots)), np.zeros(len(knots))
+    np.add.at(num, j, (1 - w) * error)
+    np.add.at(den, j, 1 - w)
+    np.add.at(num, j + 1, w * error)
+    np.add.at(den, j + 1, w)
+    moved = den > 1e-9
+    values[moved] += step * num[moved] / den[moved]
     return PiecewiseLinear(f.knots, tuple(np.clip(values, -limit, limit)))
 
 
@@ -194,10 +203,16 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
         LOG.info('calibration %d: %.0f %% of the fitting commands within tolerance (%.0f %% '
                  'alone), mean |error| %s', it, 100 * history[-1]['within'],
                  100 * history[-1]['within_alone'], history[-1]['mean_abs_error'])
+        # Every axis of every command that moves it corrects the map that command used
+        # on it: alone, or beside another moving axis (blend weight 1); the commands in
+        # between (an axis beside a small one) follow from the two.
+        activity = cmap.activity(commands)
         maps: dict[str, list[PiecewiseLinear]] = {'alone': [], 'moving': []}
         for key, rows_of in (('alone', alone), ('moving', ~alone)):
             for axis in range(3):
-                rows = rows_of & (swept == axis)
+                rows = rows_of & (commands[:, axis] != 0)
+                if key == 'moving':
+                    rows &= activity[:, axis] >= 1.0
                 maps[key].append(_update(getattr(cmap, key)[axis], commands[rows, axis],
                                          err[rows, axis], cfg.step, cfg.limits[axis]))
         offsets = []
@@ -300,3 +315,52 @@ def _rename_output(model, old: str, new: str) -> None:
     for output in model.graph.output:
         if output.name == old:
             output.name = new
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m training.calibrate MODEL --out DIR``: fit a map to any policy file,
+    write the calibrated ONNX, the map and the fit's history, then the sweep of it."""
+    import argparse
+    import time
+
+    from training.config import EnvConfig
+    from training.export import contract_for
+    from training.sweep import run_sweep, write
+    from training.tracking import onnx_policy
+
+    parser = argparse.ArgumentParser(prog='python -m training.calibrate',
+                                     description=main.__doc__)
+    parser.add_argument('model', type=pathlib.Path)
+    parser.add_argument('--out', type=pathlib.Path, required=True)
+    parser.add_argument('--iterations', type=int, default=CalibrationConfig().iterations)
+    parser.add_argument('--no-sweep', action='store_true')
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format='%(asctime)s %(name)s: %(message)s',
+                        datefmt='%H:%M:%S')
+    cfg = dataclasses.replace(CalibrationConfig(enabled=True), iterations=args.iterations)
+    started = time.perf_counter()
+    cmap, history = fit(simulated_measure(onnx_policy(args.model, contract_for(EnvConfig())),
+                                          cfg), cfg)
+    args.out.mkdir(parents=True, exist_ok=True)
+    target = calibrated_onnx(args.model, cmap, args.out / 'policy.onnx')
+    (args.out / 'calibration.json').write_text(json.dumps(
+        {'model': str(args.model), 'config': dataclasses.asdict(cfg), 'history': history,
+         'wall_s': round(time.perf_counter() - started, 1), 'map': json.loads(cmap.to_json())},
+        indent=2) + '\n')
+    LOG.info('%s (%.0f s)', target, time.perf_counter() - started)
+    if not args.no_sweep:
+        report = run_sweep(onnx_policy(target, contract_for(EnvConfig())))
+        report['model'] = str(target)
+        write(report, args.out, title=f'{args.model.name} + command map')
+        for name in ('nominal', 'randomized', 'rough'):
+            r = report[name]
+            LOG.info('%s: %d/%d within, ratios %s, yaw drift %.4f, mirror %.3f, falls %d, '
+                     'stalls %d', name, r['points_within_mean'], r['points'],
+                     {a: v['ratio'] for a, v in r['per_axis'].items()}, r['yaw_drift_max'],
+                     r['mirror_worst'], r['falls'], r['stalls'])
+    return 0
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -248,7 +248,8 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     policy = onnx_policy(source, contract_for(stage.env))
     cmap, history = fit(simulated_measure(policy, config.calibration), config.calibration)
     calibrated_onnx(source, cmap, target)
-    record.write_text(json.dumps({'key': key, 'wall_s': round(time.perf_counter() - started, 1),
+    record.write_text(json.dumps({'key': key, 'revision': git_revision(),
+                                  'wall_s': round(time.perf_counter() - started, 1),
                                   'history': history, 'map': json.loads(cmap.to_json())},
                                  indent=2) + '\n')
     LOG.info('calibration: %s (%.0f s)', target, time.perf_counter() - started)

@@ -22,14 +22,16 @@ import logging
 import os
 import pathlib
 import termios
+import time
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import serial
 from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, BROADCAST_ID,
                            GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler)
-from dynamixel_sdk.protocol2_packet_handler import (PKT_ERROR, PKT_ID, PKT_PARAMETER0,
-                                                    Protocol2PacketHandler)
+from dynamixel_sdk.protocol2_packet_handler import (PKT_ERROR, PKT_ID, PKT_INSTRUCTION,
+                                                    PKT_LENGTH_H, PKT_LENGTH_L,
+                                                    PKT_PARAMETER0, Protocol2PacketHandler)
 
 from . import protocol as p
 from .units import ServoModel
@@ -282,17 +284,56 @@ class DxlBus:
             error = self._comm_error(f'{what} (ID {dxl_id})', result, [dxl_id])
             if attempt + 1 < attempts:
                 LOG.debug('%s; retrying', error)
+                self._drain()
         raise error
+
+    def _drain(self) -> None:
+        """Discard a late reply to the attempt that just failed: the next request would
+        take it for its own (a stale one-byte answer read back as the next item). Waits
+        what the packet timeout allows a reply beyond its bytes (two latency-timer
+        flushes + 2 ms, as the SDK's timeout)."""
+        port = self._require_port()
+        time.sleep((2.0 * getattr(port, 'latency_timer_ms', 16.0) + 2.0) / 1000.0)
+        try:
+            port.clearPort()
+        except _PORT_EXCEPTIONS as exc:
+            raise PortLostError(f'{self.port_name}: clear: {exc}') from exc
+
+    def _status_txrx(self, port: PortHandler, dxl_id: int, instruction: int,
+                     params: list[int], reply_params: int) -> tuple[list[int], int, int]:
+        """One instruction and its status packet, ``(data, result, error)``; a status of
+        another length than the instruction's is ``COMM_RX_CORRUPT`` (a late reply to an
+        earlier request, which has the same ID)."""
+        tx = [0] * (10 + len(params))
+        tx[PKT_ID] = dxl_id
+        tx[PKT_LENGTH_L], tx[PKT_LENGTH_H] = (len(params) + 3) & 0xFF, (len(params) + 3) >> 8
+        tx[PKT_INSTRUCTION] = instruction
+        tx[PKT_PARAMETER0:PKT_PARAMETER0 + len(params)] = params
+        rx, result, _ = self.ph.txRxPacket(port, tx)
+        if result != COMM_SUCCESS:
+            return [], result, 0
+        if rx[PKT_LENGTH_L] | (rx[PKT_LENGTH_H] << 8) != reply_params + 4:
+            return [], COMM_RX_CORRUPT, 0
+        return list(rx[PKT_PARAMETER0 + 1:PKT_PARAMETER0 + 1 + reply_params]), result, \
+            rx[PKT_ERROR]
+
+    def _read_txrx(self, port: PortHandler, dxl_id: int, address: int,
+                   size: int) -> tuple[list[int], int, int]:
+        """``readTxRx`` whose reply must carry exactly ``size`` bytes."""
+        params = [address & 0xFF, address >> 8, size & 0xFF, size >> 8]
+        return self._status_txrx(port, dxl_id, p.Instruction.READ, params, size)
 
     def _write_txrx(self, port: PortHandler, dxl_id: int, address: int, size: int,
                     data: list[int]) -> tuple[None, int, int]:
-        """``writeTxRx`` shaped like the read calls: ``(data, result, error)``."""
-        result, error = self.ph.writeTxRx(port, dxl_id, address, size, data)
+        """``writeTxRx`` shaped like the read calls: ``(data, result, error)``, its status
+        checked to carry no data."""
+        _, result, error = self._status_txrx(port, dxl_id, p.Instruction.WRITE,
+                                             [address & 0xFF, address >> 8, *data[:size]], 0)
         return None, result, error
 
     def read_item(self, dxl_id: int, name: str, retries: int | None = None) -> int:
         item = p.X_SERIES[name]
-        data, _, error = self._transact(f'read {name}', dxl_id, self.ph.readTxRx,
+        data, _, error = self._transact(f'read {name}', dxl_id, self._read_txrx,
                                         item.address, item.size, retries=retries)
         if error & ~p.ALERT_BIT:
             raise ServoError(f'ID {dxl_id} refused to read {name}: '

@@ -282,3 +282,16 @@ def test_low_latency_timeout_uses_the_configured_timer() -> None:
     port.tx_time_per_byte = 0.01  # 1 Mbps
     port.setPacketTimeout(100)
     assert port.packet_timeout == pytest.approx(1.0 + 2.0 + 2.0)
+
+
+def test_a_late_reply_is_never_taken_for_the_answer_to_the_next_request(emulator, bus) -> None:
+    """The HIL graph's configure once read back every item shifted by one: the reply to a
+    read that had timed out arrived during the next read and was taken for its answer."""
+    emulator.set_item(1, 'current_limit', 793)  # 0x0319: as a one-byte answer, 0x19 = 25
+    timeout_s = (2 * EMULATED_LATENCY_TIMER_MS + 2) / 1000.0
+    emulator.set_faults(delay_s=timeout_s + 0.015)  # the reply comes after the timeout
+    with pytest.raises(CommError, match='no status packet'):
+        bus.read_item(1, 'current_limit', retries=0)
+    emulator.set_faults(delay_s=0.0)
+    assert bus.read_item(1, 'shutdown') == emulator.read_item(1, 'shutdown') == 52
+    assert bus.read_item(1, 'current_limit') == 793
