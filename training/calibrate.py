@@ -99,8 +99,7 @@ class CommandMap:
 
     @classmethod
     def identity(cls, cfg: CalibrationConfig) -> 'CommandMap':
-        levels = (cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)
-        maps = tuple(_identity(v) for v in levels)
+        maps = (_identity(cfg.vx_levels), _identity(cfg.vy_levels), _identity(cfg.wz_levels))
         return cls(maps, maps, _zero(cfg.vx_levels), _zero(cfg.vy_levels), cfg.blend)
 
     def activity(self, command: np.ndarray) -> np.ndarray:
@@ -277,7 +276,7 @@ def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Pa
     """Write ``policy_path``'s network with ``cmap`` in front of it to ``out``: the same
     input ``obs`` [1, 65] and output ``actions``, the same contract metadata, plus
     ``training.command_map`` (the map as JSON) and ``extra``."""
-    import io
+    import tempfile
 
     import onnx
     import torch
@@ -286,12 +285,13 @@ def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Pa
     from hexapod_policy.observation import OBS_DIM
 
     policy = onnx.load(str(policy_path))
-    buffer = io.BytesIO()
     opset = next(o.version for o in policy.opset_import if o.domain in ('', 'ai.onnx'))
-    torch.onnx.export(_map_module(cmap), (torch.zeros(1, OBS_DIM),), buffer,
-                      opset_version=opset, input_names=['obs'], output_names=['obs_mapped'],
-                      dynamo=False)
-    front = onnx.load_from_string(buffer.getvalue())
+    with tempfile.TemporaryDirectory() as tmp:
+        front_path = pathlib.Path(tmp) / 'map.onnx'
+        torch.onnx.export(_map_module(cmap), (torch.zeros(1, OBS_DIM),), str(front_path),
+                          opset_version=opset, input_names=['obs'],
+                          output_names=['obs_mapped'], dynamo=False)
+        front = onnx.load(str(front_path))
     front.ir_version = policy.ir_version
     merged = compose.merge_models(front, policy, io_map=[('obs_mapped', 'obs')],
                                   prefix2='policy/')

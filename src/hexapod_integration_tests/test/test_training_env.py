@@ -92,6 +92,17 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
     import onnx
     meta = {p.key: p.value for p in onnx.load(str(calibrated)).metadata_props}
     assert 'training.command_map' in meta and meta['hexapod.obs_layout_version']
+    # the file is the stage's network behind its map, nothing else
+    from training.calibrate import CommandMap, with_map
+    from training.export import contract_for
+    from training.tracking import onnx_policy
+    cmap = CommandMap.from_json(meta['training.command_map'])
+    contract = contract_for(default_config(smoke=True).stages[-1].env)
+    obs = np.random.default_rng(0).normal(0.0, 1.0, (64, OBS_DIM)).astype(np.float32)
+    np.testing.assert_allclose(
+        onnx_policy(calibrated, contract)(obs),
+        with_map(onnx_policy(tmp_path / 'stage3' / 'policy.onnx', contract), cmap)(obs),
+        atol=1e-4)
     fitted = calibrated.stat().st_mtime_ns
     # Resuming a finished run trains nothing more and keeps the files.
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
