@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch
 
 from training.calibrate import CommandMap, PiecewiseLinear, fit, fitting_commands
 from training.config import CalibrationConfig
@@ -26,7 +25,8 @@ def robot(mapped: np.ndarray) -> np.ndarray:
 
 
 def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None:
-    cfg = dataclasses.replace(CFG, iterations=10)
+    # headroom past the training range: this robot needs 0.14 m/s asked for 0.1
+    cfg = dataclasses.replace(CFG, iterations=10, limits=(0.3, 0.2, 0.7))
     cmap, history = fit(lambda m, c: robot(m(c)), cfg)
     assert history[0]['within_alone'] < 0.5  # uncalibrated: most commands miss
     commands, _ = fitting_commands(cfg)
@@ -44,6 +44,8 @@ def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None
 
 
 def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
+    torch = pytest.importorskip('torch')  # the twin is what the ONNX export traces
+
     def pl(*pairs: tuple[float, float]) -> PiecewiseLinear:
         return PiecewiseLinear(tuple(k for k, _ in pairs), tuple(v for _, v in pairs))
     cmap = CommandMap(
