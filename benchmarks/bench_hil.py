@@ -232,7 +232,8 @@ def soak(duration_s: float) -> dict:
                 'steal_share': steal_share(cpu0),
                 'driver': {k: last_bus[k] for k in (
                     'state', 'late_max_ms', 'late_over_5ms', 'overruns', 'cycles',
-                    'failed_cycles', 'timeouts', 'cycle_time_ms_max', 'rate_hz_measured')},
+                    'failed_cycles', 'timeouts', 'cycle_time_ms_max_total',
+                    'rate_hz_measured')},
                 'policy': {'state': last_pol['state'],
                            'missed_deadlines': last_pol['missed_deadlines'],
                            'loop_period_max_ms': round(max(periods) * 1e3, 3),

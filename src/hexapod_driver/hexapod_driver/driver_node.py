@@ -136,6 +136,7 @@ class ControlLoop:
         self.overruns = 0
         self.late_max_s = 0.0  #: latest start of a cycle after its scheduled time
         self.late_over_5ms = 0  #: cycles that started more than 5 ms after their time
+        self.duration_max_s = 0.0  #: longest cycle since start (``durations`` is a window)
 
     def start(self) -> None:
         self._stop.clear()
@@ -163,6 +164,7 @@ class ControlLoop:
             now = time.monotonic()
             self.starts.append(start)
             self.durations.append(now - start)
+            self.duration_max_s = max(self.duration_max_s, now - start)
             if not keep_going:
                 return
             deadline += self.period_s
@@ -433,6 +435,8 @@ class DriverNode(LifecycleNode):
             'bus_time_ms_max': round(max(st.bus_time_s, default=0.0) * 1000.0, 3),
             'overruns': loop.overruns if loop is not None else 0,
             'late_max_ms': round(loop.late_max_s * 1e3, 3) if loop is not None else 0.0,
+            'cycle_time_ms_max_total': (round(loop.duration_max_s * 1e3, 3)
+                                        if loop is not None else 0.0),
             'late_over_5ms': loop.late_over_5ms if loop is not None else 0,
             'commands_received': self.commands_received,
             'joint_states_published': self.joint_states_published,

@@ -147,6 +147,8 @@ class HilSimNode(Node):
         ids = np.array(sim.servos.ids)
         on = ids[servos['torque_enable'] == 1]
         expired = ids[servos['bus_watchdog'] == -1]
+        #: torque on and a goal current: what still drives a motor
+        energised = ids[(servos['torque_enable'] == 1) & (servos['goal_current'] != 0)]
         faults = sim.bus.faults
         level, message = Level.OK, 'running'
         if faults.missing_ids or not sim.imu.plugged:
@@ -159,6 +161,7 @@ class HilSimNode(Node):
             'torque_enabled_ids': ','.join(str(i) for i in on),
             'goal_current_max_abs': int(np.abs(servos['goal_current']).max()),
             'watchdog_expired_ids': ','.join(str(i) for i in expired),
+            'energised_ids': ','.join(str(i) for i in energised),
             'missing_ids': ','.join(str(i) for i in sorted(faults.missing_ids)),
             'imu_plugged': sim.imu.plugged, 'imu_lines_sent': sim.imu.lines_sent,
             'bus_replies_sent': sim.bus.stats.replies_sent,

@@ -175,9 +175,12 @@ def hil_graph(tmp_path: pathlib.Path, driver_required: bool = True) -> Iterator[
                              # a loaded host schedules it: the reply timeout and error
                              # window every emulator test uses, and the stale window of
                              # the real-time sim graph tests.
+                             # The servos' Bus Watchdog at 500 ms: without real-time
+                             # scheduling a driver cycle on this shared host once stalled
+                             # 225 ms (hil_sim's wire side saw the gap; CI, 2026-12-16).
                              'driver_node': {'port': dxl,
                                              'latency_timer_ms': EMULATED_LATENCY_TIMER_MS,
-                                             'bus_error_window': 10},
+                                             'bus_error_window': 10, 'bus_watchdog_ms': 500},
                              'imu_node': {'port': imu},
                              'policy_node': {'stale_periods': 10.0}})
     rclpy.init()
@@ -226,10 +229,11 @@ def test_silent_servo_ends_in_safe_with_torque_off(tmp_path):
                        'driver ERROR naming id 7')
         rig.spin_until(lambda: probe.policy_state() == 'safe', STEP_S, 'policy safe')
         # Every servo that hears the bus is off; the silent one heard nothing since, so its
-        # Bus Watchdog expired and zeroed its goal: nothing is left energised.
+        # Bus Watchdog expired and zeroed its goal: nothing is left energised (a servo
+        # with torque off may keep its last Goal Current; it drives nothing).
         rig.spin_until(lambda: probe.hil('torque_enabled_ids') == '7'
                        and '7' in probe.hil('watchdog_expired_ids').split(',')
-                       and probe.hil('goal_current_max_abs') == '0', STEP_S,
+                       and probe.hil('energised_ids') == '', STEP_S,
                        'torque off on 17 servos, watchdog stop on id 7')
         assert 'safe' in probe.status['driver_node: bus'][1]
 
