@@ -251,7 +251,11 @@ def _record_executable(ns: str, bag: pathlib.Path, *params: str) -> subprocess.P
             '-p', "topics:=['cmd_vel']"]
     for param in params:
         args += ['-p', param]
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = open(bag.parent / f'{bag.name}.record.log', 'wb')  # kept for a failing run
+    try:
+        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT)
+    finally:
+        log.close()  # the child has its own descriptor
 
 
 def _twist_values(bag: pathlib.Path) -> list[float]:
