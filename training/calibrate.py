@@ -317,11 +317,26 @@ def _rename_output(model, old: str, new: str) -> None:
             output.name = new
 
 
+def calibrate_file(source: pathlib.Path, target: pathlib.Path, cfg: CalibrationConfig,
+                   contract) -> dict:
+    """Fit a map to the policy file ``source`` and write it calibrated to ``target``;
+    return the fit's record (history, wall time, map) for a JSON file beside it."""
+    import time
+
+    from training.tracking import onnx_policy
+
+    started = time.perf_counter()
+    cmap, history = fit(simulated_measure(onnx_policy(source, contract), cfg), cfg)
+    calibrated_onnx(source, cmap, target)
+    wall = round(time.perf_counter() - started, 1)
+    LOG.info('%s (%.0f s)', target, wall)
+    return {'wall_s': wall, 'history': history, 'map': json.loads(cmap.to_json())}
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m training.calibrate MODEL --out DIR``: fit a map to any policy file,
     write the calibrated ONNX, the map and the fit's history, then the sweep of it."""
     import argparse
-    import time
 
     from training.config import EnvConfig
     from training.export import contract_for
@@ -338,16 +353,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format='%(asctime)s %(name)s: %(message)s',
                         datefmt='%H:%M:%S')
     cfg = dataclasses.replace(CalibrationConfig(enabled=True), iterations=args.iterations)
-    started = time.perf_counter()
-    cmap, history = fit(simulated_measure(onnx_policy(args.model, contract_for(EnvConfig())),
-                                          cfg), cfg)
-    args.out.mkdir(parents=True, exist_ok=True)
-    target = calibrated_onnx(args.model, cmap, args.out / 'policy.onnx')
+    target = args.out / 'policy.onnx'
+    record = calibrate_file(args.model, target, cfg, contract_for(EnvConfig()))
     (args.out / 'calibration.json').write_text(json.dumps(
-        {'model': str(args.model), 'config': dataclasses.asdict(cfg), 'history': history,
-         'wall_s': round(time.perf_counter() - started, 1), 'map': json.loads(cmap.to_json())},
+        {'model': str(args.model), 'config': dataclasses.asdict(cfg), **record},
         indent=2) + '\n')
-    LOG.info('%s (%.0f s)', target, time.perf_counter() - started)
     if not args.no_sweep:
         report = run_sweep(onnx_policy(target, contract_for(EnvConfig())))
         report['model'] = str(target)

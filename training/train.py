@@ -230,8 +230,7 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     """
     import hashlib
 
-    from training.calibrate import calibrated_onnx, fit, simulated_measure
-    from training.tracking import onnx_policy
+    from training.calibrate import calibrate_file
 
     stage = config.stages[-1]
     source = run_dir / stage.name / 'policy.onnx'
@@ -244,15 +243,9 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     if target.exists() and record.exists() and json.loads(record.read_text())['key'] == key:
         LOG.info('calibration: %s already fitted to %s; keeping it', target, source)
         return target
-    started = time.perf_counter()
-    policy = onnx_policy(source, contract_for(stage.env))
-    cmap, history = fit(simulated_measure(policy, config.calibration), config.calibration)
-    calibrated_onnx(source, cmap, target)
-    record.write_text(json.dumps({'key': key, 'revision': git_revision(),
-                                  'wall_s': round(time.perf_counter() - started, 1),
-                                  'history': history, 'map': json.loads(cmap.to_json())},
+    fitted = calibrate_file(source, target, config.calibration, contract_for(stage.env))
+    record.write_text(json.dumps({'key': key, 'revision': git_revision(), **fitted},
                                  indent=2) + '\n')
-    LOG.info('calibration: %s (%.0f s)', target, time.perf_counter() - started)
     return target
 
 
