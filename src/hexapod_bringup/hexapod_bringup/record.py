@@ -8,7 +8,8 @@ time (its system clock) as publish time, as rosbag2 does, to the writer thread o
 (:data:`~hexapod_bringup.recording.KNOWN_TOPICS`) are subscribed at once; any other waits
 until a publisher shows its type. SIGINT/SIGTERM first take what is still in the
 subscriptions (until none arrived for ``drain_quiet`` s, at most ``drain_timeout`` s: a
-recorder that lags a loaded machine would otherwise lose the run's last second), then
+recorder that lags a loaded machine would otherwise lose the run's last second; after a
+lag at least ``drain_resend`` s, for what reliable writers resend at their heartbeat), then
 write what is queued and close the bag (``metadata.yaml``); ``bringup`` stops this node
 after the others, so the controllers' parting commands are in it.
 """
@@ -64,7 +65,13 @@ PARAMETERS = ParamTable(
               'for (s)', low=0.01, high=60.0),
         Param('drain_quiet', 0.3, 'on a stop signal, keep taking messages until none came '
               'for this long (s)', low=0.0, high=10.0),
-        Param('drain_timeout', 3.0, 'on a stop signal, stop taking messages after this '
+        Param('drain_lag', 0.02, 'a message received this long after it was sent (s) '
+              'means this node lagged, and a reliable publisher may still resend',
+              low=0.001, high=10.0),
+        Param('drain_resend', 3.5, 'after a lag, keep taking messages this long after the '
+              'stop signal (s): a Fast DDS writer announces what it sent every 3 s and '
+              'resends what a lagging reader lost', low=0.0, high=60.0),
+        Param('drain_timeout', 4.5, 'on a stop signal, stop taking messages after this '
               'long at most (s; bringup allows a node 5 s to exit)', low=0.0, high=60.0),
     ))
 
@@ -104,6 +111,9 @@ class RecorderNode(Node):
         p = PARAMETERS.declare(self)
         self._depth = p['subscription_depth']
         self._drain_quiet, self._drain_timeout = p['drain_quiet'], p['drain_timeout']
+        self._drain_resend = p['drain_resend']
+        self._drain_lag_ns = int(p['drain_lag'] * 1e9)
+        self._late_at: float | None = None  # monotonic time of the last late message
         self._drain: tuple[float, float, int] | None = None  # started, last arrival, count
         self._drained_from = 0  # messages received when the stop signal came
         output = pathlib.Path(p['output']) if p['output'] else default_output()
@@ -183,6 +193,8 @@ class RecorderNode(Node):
         # The publisher's send time orders messages of different publishers even when
         # this node lags: plot pairs each odometry sample with the command sent after it.
         sent = info.get('source_timestamp') or None
+        if sent is not None and time.time_ns() - sent > self._drain_lag_ns:
+            self._late_at = time.monotonic()
         self.writer.offer(self._topic_info(topic, known), bytes(data), now, known.reliable,
                           publish_ns=sent)
 
@@ -190,8 +202,12 @@ class RecorderNode(Node):
     def still_receiving(self, now: float | None = None) -> bool:
         """After a stop signal: whether to keep spinning for messages still in flight.
 
-        True until none arrived for ``drain_quiet`` s, or ``drain_timeout`` s since the
-        first call; ``now`` is a monotonic time (tests pass their own).
+        True until none arrived for ``drain_quiet`` s, at most ``drain_timeout`` s since the
+        first call. When this node lagged (a message within ``drain_resend`` s of the
+        signal, or after it, came ``drain_lag`` s after it was sent), a reliable writer may
+        have lost messages on the way (a stopped or starved reader's buffers overflow) and
+        resends them only after its next heartbeat: then at least ``drain_resend`` s.
+        ``now`` is a monotonic time (tests pass their own).
         """
         now = time.monotonic() if now is None else now
         received = self.writer.totals().received
@@ -202,11 +218,14 @@ class RecorderNode(Node):
         if received != count:
             self._drain = (started, now, received)
             last = now
-        if now - last < self._drain_quiet and now - started < self._drain_timeout:
+        lagged = self._late_at is not None and self._late_at > started - self._drain_resend
+        wait = self._drain_resend if lagged else 0.0
+        if (now - last < self._drain_quiet or now - started < wait) \
+                and now - started < self._drain_timeout:
             return True
         self.get_logger().info(
             f'after the stop signal: {received - self._drained_from} more messages taken in '
-            f'{now - started:.2f} s')
+            f'{now - started:.2f} s' + (' (it had lagged: waited for resends)' if lagged else ''))
         return False
 
     def diagnostic_status(self) -> Any:

@@ -100,9 +100,19 @@ class Rig:
             return offer(info, data, *args, **kwargs)
         return tapped
 
-    def close(self) -> None:
+    def pause(self) -> None:
+        """Stop spinning the recorder (a lagging recorder); :meth:`spin_until` resumes."""
         self._stop = True
         self._thread.join(30.0)
+
+    def spin_until(self, condition: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + 60.0
+        while not condition():
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.pause()
         self.recorder.destroy_node()
         self.pub_node.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
@@ -280,6 +290,7 @@ def test_a_stopping_recorder_first_takes_what_is_in_flight(tmp_path: pathlib.Pat
         proc.send_signal(signal.SIGSTOP)
         for k in range(sent):
             pub.publish(Twist(linear=Vector3(x=float(k))))
+        time.sleep(0.5)  # the recorder lags half a second
         proc.send_signal(signal.SIGINT)
         proc.send_signal(signal.SIGCONT)
         assert proc.wait(60.0) == 0  # the DDS writer resends from its own threads
@@ -289,6 +300,30 @@ def test_a_stopping_recorder_first_takes_what_is_in_flight(tmp_path: pathlib.Pat
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     assert _twist_values(bag) == [float(k) for k in range(sent)]
+
+
+def test_a_stopping_recorder_waits_for_resends_only_after_it_lagged(tmp_path: pathlib.Path):
+    """A recorder that kept up stops after ``drain_quiet``; one whose last messages came
+    late waits ``drain_resend`` for what a reliable writer resends at its next heartbeat."""
+    results = {}
+    # (how long the message waits, the lag that counts): 0.4 s against 0.2 s is late; a
+    # message taken at once against 5 s is not, however slowly a loaded host delivers it.
+    for lag_s, drain_lag in ((0.0, 5.0), (0.4, 0.2)):
+        rig = Rig(tmp_path / f'lag{lag_s}', ['cmd_vel'], drain_lag=drain_lag, drain_quiet=0.3,
+                  drain_resend=3.5, drain_timeout=4.5)
+        try:
+            pub = rig.publisher(Twist, 'cmd_vel', RELIABLE)
+            rig.pause()
+            pub.publish(Twist())
+            time.sleep(lag_s)
+            rig.spin_until(lambda: rig.received() == 1, 'the message')
+            t = time.monotonic()
+            results[lag_s] = [rig.recorder.still_receiving(t + dt)
+                              for dt in (0.0, 0.2, 0.5, 3.0, 3.6)]
+        finally:
+            rig.close()
+    assert results[0.0] == [True, True, False, False, False]
+    assert results[0.4] == [True, True, True, True, False]
 
 
 def test_sigkill_leaves_a_readable_file(tmp_path: pathlib.Path):
