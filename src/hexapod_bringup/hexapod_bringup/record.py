@@ -71,7 +71,7 @@ PARAMETERS = ParamTable(
         Param('drain_resend', 3.5, 'after a lag, keep taking messages this long after the '
               'stop signal (s): a Fast DDS writer announces what it sent every 3 s and '
               'resends what a lagging reader lost', low=0.0, high=60.0),
-        Param('drain_timeout', 4.5, 'on a stop signal, stop taking messages after this '
+        Param('drain_timeout', 4.0, 'on a stop signal, stop taking messages after this '
               'long at most (s; bringup allows a node 5 s to exit)', low=0.0, high=60.0),
     ))
 

@@ -310,7 +310,7 @@ def test_a_stopping_recorder_waits_for_resends_only_after_it_lagged(tmp_path: pa
     # message taken at once against 5 s is not, however slowly a loaded host delivers it.
     for lag_s, drain_lag in ((0.0, 5.0), (0.4, 0.2)):
         rig = Rig(tmp_path / f'lag{lag_s}', ['cmd_vel'], drain_lag=drain_lag, drain_quiet=0.3,
-                  drain_resend=3.5, drain_timeout=4.5)
+                  drain_resend=3.5, drain_timeout=4.0)
         try:
             pub = rig.publisher(Twist, 'cmd_vel', RELIABLE)
             rig.pause()
