@@ -22,6 +22,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- launch/*.launch.py on a Jazzy install (not on PyPI: bringup runs the graphs here) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

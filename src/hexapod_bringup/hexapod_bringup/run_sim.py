@@ -29,13 +29,16 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, Vector3
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, status_namespace, values_of
+from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, Level, status_namespace, \
+    values_of
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import RECORDER_NAME, GraphError, GraphRunner, GraphSpec, \
@@ -52,6 +55,8 @@ SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')
 #: ``--hil``: sim time from the policy's first command to the profile's start, in which
 #: the robot, limp on its belly after the driver armed at zero current, stands up.
 HIL_STAND_UP_S = 3.0
+#: How often the operator repeats a managed node's failed configure before giving up.
+RECONFIGURE_TRIES = 3
 
 
 def shipped_policy() -> pathlib.Path | None:
@@ -79,14 +84,18 @@ class ScenarioNode(Node):
     ``~/enable``: called until it succeeds at the start when ``enable_at_start`` (the robot
     graph waits for it), and again, as an operator would, after a safety trip that comes
     before the profile has started (a real-time graph's start-up stall); the trip stays in
-    ``rec.events``.
+    ``rec.events``. ``reconfigure`` names a managed node (the robot graph's
+    ``driver_node``): when its status says it is ``unconfigured`` on an error (its
+    start-up found no answer on the bus), the operator asks it to configure and activate
+    again, at most :data:`RECONFIGURE_TRIES` times.
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None,
                  operator: HeadingHold | None = None, wait_for_recorder: bool = False,
-                 enable: str = '', enable_at_start: bool = True) -> None:
-        super().__init__('scenario')
+                 enable: str = '', enable_at_start: bool = True,
+                 reconfigure: str = '', **kwargs: Any) -> None:
+        super().__init__('scenario', **kwargs)
         self.profile = profile
         self.recorder_ready = not wait_for_recorder
         self.settle_s = settle_s
@@ -124,6 +133,39 @@ class ScenarioNode(Node):
             self._enable = self.create_client(Trigger, enable)
             self._enable_pending: Any = None
             self.create_timer(0.5, self._try_enable)
+        self._reconfigure = reconfigure
+        self.reconfigured = 0  #: configure + activate rounds asked for
+        self._lifecycle_pending = False
+        if reconfigure:
+            self._lifecycle = self.create_client(ChangeState, f'{reconfigure}/change_state')
+
+    def _configure_again(self, why: str) -> None:
+        """Repeat a failed configure, then activate, as an operator would."""
+        if self._lifecycle_pending or not self._lifecycle.service_is_ready():
+            return
+        if self.reconfigured >= RECONFIGURE_TRIES:
+            return
+        self.reconfigured += 1
+        LOG.info('%s unconfigured (%s): configure and activate again (%d of %d)',
+                 self._reconfigure, why, self.reconfigured, RECONFIGURE_TRIES)
+        self._lifecycle_pending = True
+        self._transition(Transition.TRANSITION_CONFIGURE)
+
+    def _transition(self, transition: int) -> None:
+        future = self._lifecycle.call_async(
+            ChangeState.Request(transition=Transition(id=transition)))
+        future.add_done_callback(lambda f: self._transition_answered(transition, f))
+
+    def _transition_answered(self, transition: int, future: Any) -> None:
+        result = future.result()
+        if result is not None and result.success \
+                and transition == Transition.TRANSITION_CONFIGURE:
+            self._transition(Transition.TRANSITION_ACTIVATE)
+            return
+        if result is None or not result.success:
+            LOG.info('%s: transition %d failed', self._reconfigure, transition)
+        # A configure that failed again shows as unconfigured on the next status.
+        self._lifecycle_pending = False
 
     def _try_enable(self) -> None:
         """Ask the controller to take over, as an operator would, until it accepts (it
@@ -179,6 +221,11 @@ class ScenarioNode(Node):
             if status.name.endswith(f'{RECORDER_NAME}: recording'):
                 recorded = values_of(status).get('topics_recorded', '').split(',')
                 self.recorder_ready |= self.resolve_topic_name('sim/odom') in recorded
+            node = status.name.split(':', 1)[0].rsplit('/', 1)[-1]
+            if self._reconfigure and node == self._reconfigure \
+                    and Level.of(status.level) is Level.ERROR \
+                    and values_of(status).get('lifecycle') == 'unconfigured':
+                self._configure_again(status.message)
             event = self._states.event(self.elapsed, status.name, values_of(status),
                                        status.message)
             if event is None:
@@ -243,14 +290,15 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       wall_limit_s: float = 180.0,
                       operator: HeadingHold | None = None,
                       record: pathlib.Path | None = None, enable: str = '',
-                      enable_at_start: bool = True,
+                      enable_at_start: bool = True, reconfigure: str = '',
                       settle_s: float = 1.0) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
 
     ``record``: a bag directory the graph's ``record`` node writes (replaced if it exists).
     ``enable``: a std_srvs/Trigger service the operator calls until it succeeds (the
     robot graph's ``policy_node/enable``), with ``enable_at_start`` false only after a
-    trip before the profile's start (see :class:`ScenarioNode`); ``settle_s``: sim time
+    trip before the profile's start; ``reconfigure``: a managed node whose failed
+    configure the operator repeats (see :class:`ScenarioNode`); ``settle_s``: sim time
     between the
     controller's first command and the profile's start (a limp robot stands up in it).
 
@@ -267,7 +315,8 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     rclpy.init()
     scenario = ScenarioNode(profile=profile, until=until, operator=operator,
                             wait_for_recorder=record is not None, enable=enable,
-                            enable_at_start=enable_at_start, settle_s=settle_s)
+                            enable_at_start=enable_at_start, settle_s=settle_s,
+                            reconfigure=reconfigure)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s
@@ -404,6 +453,7 @@ def main(args: list[str] | None = None) -> int:
                                     record=None if opts.no_record else opts.out / 'recording',
                                     enable='policy_node/enable' if controller == 'policy'
                                     else '', enable_at_start=opts.hil,
+                                    reconfigure='driver_node' if opts.hil else '',
                                     settle_s=HIL_STAND_UP_S if opts.hil else 1.0)
     wall = time.monotonic() - wall0
     if reason is not None:

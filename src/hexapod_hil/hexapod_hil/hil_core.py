@@ -128,8 +128,11 @@ class HilSim:
         self.bus = PhysicsBus(self.servos.ids, units, baud=config.baud_rate, pace=True,
                               usb_latency_s=config.usb_latency_s, link=config.dxl_link)
         self.motion = SimMotion()
+        # No history: it is the emulator's test oracle, which nothing here reads; its
+        # default 20000 lines (about 9 MB) filled over the first 200 s of a run and were
+        # the 12 MB of resident-memory growth the 10-minute soak measured.
         self.imu = EbimuEmulator(self.motion, config.imu_axis_remap, seed=config.sensor_seed,
-                                 link=config.imu_link)
+                                 link=config.imu_link, history_length=0)
         self.stats = HilStats()
         self._truth = self.core.ground_truth()
         self._stop = threading.Event()

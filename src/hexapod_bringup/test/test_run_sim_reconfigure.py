@@ -1,0 +1,93 @@
+"""``run_sim --hil``'s operator repeats the driver's failed configure, as a person would.
+
+A managed node named ``driver_node`` (rclpy's LifecycleNode over real DDS) fails its
+first configures the way the driver does when no servo answered (``unconfigured`` with an
+error on ``/diagnostics``); :class:`~hexapod_bringup.run_sim.ScenarioNode` asks it to
+configure and activate again, and gives up after ``RECONFIGURE_TRIES`` rounds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import time
+from typing import Any, Callable
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from hexapod_bringup.run_sim import RECONFIGURE_TRIES, ScenarioNode
+from hexapod_description.diagnostics import DiagnosticsPublisher, Level
+
+_counter = itertools.count()
+
+
+class FlakyManaged(LifecycleNode):
+    """A managed ``driver_node`` whose first ``failures`` configures fail."""
+
+    def __init__(self, namespace: str, failures: int) -> None:
+        super().__init__('driver_node', namespace=namespace)
+        self.failures = failures
+        self.configures = 0
+        self.lifecycle = 'unconfigured'
+        self.error = ''
+        self._diagnostics = DiagnosticsPublisher(self)
+        self.create_timer(0.1, self._publish_status)
+
+    def on_configure(self, state: Any) -> TransitionCallbackReturn:
+        self.configures += 1
+        if self.configures <= self.failures:
+            self.error = 'configure failed: no answer from ID 7'
+            return TransitionCallbackReturn.FAILURE
+        self.error, self.lifecycle = '', 'inactive'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: Any) -> TransitionCallbackReturn:
+        self.lifecycle = 'active'
+        return TransitionCallbackReturn.SUCCESS
+
+    def _publish_status(self) -> None:
+        level = Level.ERROR if self.error and self.lifecycle == 'unconfigured' else Level.OK
+        self._diagnostics.publish([self._diagnostics.status(
+            'bus', level, self.error or self.lifecycle, {'lifecycle': self.lifecycle},
+            'dynamixel:test')])
+
+
+def _spin(executor: SingleThreadedExecutor, done: Callable[[], bool], limit_s: float) -> bool:
+    deadline = time.monotonic() + limit_s
+    while not done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+@pytest.mark.parametrize('failures', [2, RECONFIGURE_TRIES + 2])
+def test_a_failed_configure_is_repeated_a_bounded_number_of_times(failures: int):
+    namespace = f'/reconfigure{os.getpid()}_{next(_counter)}'
+    rclpy.init()
+    managed = FlakyManaged(namespace, failures)
+    scenario = ScenarioNode(reconfigure='driver_node', namespace=namespace)
+    executor = SingleThreadedExecutor()
+    for node in (managed, scenario):
+        executor.add_node(node)
+    try:
+        managed.trigger_configure()  # the node's own start-up (driver.yaml's autostart)
+        assert managed.lifecycle == 'unconfigured' and managed.error
+        if failures <= RECONFIGURE_TRIES:
+            assert _spin(executor, lambda: managed.lifecycle == 'active', 60.0), \
+                (managed.configures, scenario.reconfigured)
+            assert managed.configures == failures + 1
+            assert scenario.reconfigured == failures
+        else:
+            assert _spin(executor, lambda: managed.configures == 1 + RECONFIGURE_TRIES, 60.0)
+            # Given up: more statuses come, no more configures.
+            _spin(executor, lambda: False, 2.0)
+            assert managed.configures == 1 + RECONFIGURE_TRIES
+            assert scenario.reconfigured == RECONFIGURE_TRIES
+            assert managed.lifecycle == 'unconfigured'
+    finally:
+        executor.shutdown()
+        scenario.destroy_node()
+        managed.destroy_node()
+        rclpy.try_shutdown()
