@@ -179,8 +179,12 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: Stage 3 (policy v6c, a fine-tune of stage 2 on small and single-axis commands): the
 #: narrow kernels weigh twice stage 2's, so the last centimetres per second and the yaw
 #: drift under pure translation (a zero yaw command) pay more than the wide kernels.
+#: Policy v6h: the roll and pitch rate penalty 20 times the paper's: at -0.05 it cost
+#: 0.005 per step against ~5 of tracking (v6f's last update), and v6f's stair ascents were
+#: calm only where they were slow (torso figure 0.24 at 0.075 m/s, 0.34 at 0.13).
 STAGE3_REWARDS: Mapping[str, float] = {
-    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
+    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
+    'base_angular_velocity': -1.0}
 
 
 @dataclasses.dataclass(frozen=True)
