@@ -233,7 +233,12 @@ def soak(duration_s: float) -> dict:
                 'driver': {k: last_bus[k] for k in (
                     'state', 'late_max_ms', 'late_over_5ms', 'overruns', 'cycles',
                     'failed_cycles', 'timeouts', 'cycle_time_ms_max_total',
-                    'rate_hz_measured')},
+                    'rate_hz_measured', 'commands_timed')},
+                # state read on the bus -> the Goal Current written from it (the last
+                # 3000 commands): physics -> torque, but for the present values' age
+                # (at most one physics step) and the servo applying it (the next step)
+                'state_to_goal_ms': {q: last_bus[f'state_to_goal_ms_{q}']
+                                     for q in ('p50', 'p99', 'max')},
                 'policy': {'state': last_pol['state'],
                            'missed_deadlines': last_pol['missed_deadlines'],
                            'loop_period_max_ms': round(max(periods) * 1e3, 3),

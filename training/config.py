@@ -127,6 +127,12 @@ class EnvConfig:
     """Torque clip of every joint (N m), XM430-W350 at 11.1 V."""
     torque_speed_limit: bool = True
     """Apply the servo's linear torque-speed curve to the commanded torque."""
+    action_latency_s: tuple[float, float] = (0.0, 0.0)
+    """Time from the observation to the torque it produces (s), drawn per robot at each
+    reset from this range, rounded to physics steps, at most one control period: the
+    robot's driver writes a command in the bus cycle after the state it answers was read
+    (``hexapod_hil``'s ``state_to_goal_ms``), where the lockstep sim bridge and (0, 0)
+    apply it at once."""
     min_height: float = 0.06
     """Termination: torso centre below this height above the ground (m)."""
     min_up_z: float = 0.5

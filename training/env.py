@@ -130,6 +130,8 @@ class HexapodBatchEnv:
         self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
         self.finished_lengths = np.zeros(0, dtype=np.int64)
         self.episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in rewards.weights}
+        #: physics steps each robot's new torque waits (EnvConfig.action_latency_s)
+        self.latency_steps = np.zeros(n, dtype=np.int64)
         self.reset(np.arange(n))
         # Spread the first time-outs over an episode so updates see finished episodes
         # every iteration rather than all robots ending together (rsl-rl's random init).
@@ -286,6 +288,10 @@ class HexapodBatchEnv:
         interval = self.cfg.randomization.push_interval_s
         self.push_countdown[idx] = (self.rng.exponential(interval / self.dt, k)
                                     if interval > 0 else np.inf)
+        low, high = self.cfg.action_latency_s
+        if high > 0.0:  # drawn only then: configs without latency keep their streams
+            self.latency_steps[idx] = np.clip(np.rint(
+                self.rng.uniform(low, high, k) / self.model.opt.timestep), 0, self.substeps)
 
     # --- step -------------------------------------------------------------------------------
     def _apply_pushes(self) -> None:
@@ -298,6 +304,24 @@ class HexapodBatchEnv:
         self.qvel[due, v:v + 2] += kick
         self.push_countdown[due] = self.rng.exponential(
             self.cfg.randomization.push_interval_s / self.dt, due.size)
+
+    def _step_physics(self, ctrl: np.ndarray) -> None:
+        """One control period of physics. A robot with a latency keeps the previous
+        period's controls for its first ``latency_steps`` physics steps, as a robot whose
+        driver writes a command some time after the state it answers was read."""
+        act, delay, done = self.ids.actuator, self.latency_steps, 0
+        vel = mujoco.mjtStage.mjSTAGE_VEL
+        if delay.any():
+            for m in np.unique(delay):
+                if m > done:
+                    self.batch.step(nstep=int(m - done), stage=vel)
+                    done = int(m)
+                rows = np.flatnonzero(delay == m)
+                self.ctrl[np.ix_(rows, act)] = ctrl[rows]
+        else:
+            self.ctrl[:, act] = ctrl
+        if self.substeps > done:
+            self.batch.step(nstep=self.substeps - done, stage=vel)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """Apply actions (N, 18); return observations, rewards, dones and extras."""
@@ -319,13 +343,12 @@ class HexapodBatchEnv:
             dc = cfg.decap
             ctrl = tau + d * (dc.kp * ref.q_ref + dc.kd * ref.qd_ref)
         act = self.ids.actuator
-        self.ctrl[:, act] = ctrl
         self._bias[:, act, 1] = -d * cfg.decap.kp if d > 1e-6 else 0.0
         self._bias[:, act, 2] = -d * cfg.decap.kd if d > 1e-6 else 0.0
         self._apply_pushes()
         started = time.perf_counter()
         try:
-            self.batch.step(nstep=self.substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            self._step_physics(ctrl)
             failed = np.zeros(self.num, dtype=bool)
         except mujoco.batch.SimulationError as exc:  # unstable sims: terminate them
             failed = np.zeros(self.num, dtype=bool)

@@ -98,12 +98,14 @@ def evaluate(model: pathlib.Path, terrain: str = 'flat', episodes: int = 20,
     }
 
 
-def _sweep(model: pathlib.Path, out_dir: pathlib.Path, quick: bool) -> int:
+def _sweep(model: pathlib.Path, out_dir: pathlib.Path, quick: bool, latency_s: float) -> int:
     from training.sweep import run_sweep, write
     from training.tracking import onnx_policy
 
-    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())), quick=quick)
+    base = dataclasses.replace(EnvConfig(), action_latency_s=(latency_s, latency_s))
+    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())), quick=quick, base=base)
     report['model'] = str(model)
+    report['action_latency_s'] = latency_s
     path = write(report, out_dir, title=model.name)
     for name in ('nominal', 'randomized', 'rough'):
         r = report[name]
@@ -127,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='the command-tracking sweep of make eval (training.sweep): '
                         'tracking.json and tracking.png in --out-dir')
     parser.add_argument('--quick', action='store_true', help='a cheaper sweep (3 robots, 6 s)')
+    parser.add_argument('--latency', type=float, default=0.0, metavar='S',
+                        help='sweep with this action latency (s; the robot graph through '
+                        'hexapod_hil measures about one control period, 0.02)')
     parser.add_argument('--out-dir', type=pathlib.Path, default=pathlib.Path('out/eval'))
     parser.add_argument('--terrains', nargs='+', default=['flat', 'rough'],
                         choices=['flat', 'rough'])
@@ -138,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(name)s: %(message)s')
     if args.sweep:
-        return _sweep(args.model, args.out_dir, args.quick)
+        return _sweep(args.model, args.out_dir, args.quick, args.latency)
     results = {t: evaluate(args.model, t, args.episodes, args.episode_s,
                            rough_height=args.rough_height, seed=args.seed)
                for t in args.terrains}

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from training.config import EnvConfig
 from training.tracking import PolicyFn, TrackingResult, hold_commands, pure_translation
 
 LOG = logging.getLogger('training.sweep')
@@ -141,22 +142,24 @@ def criteria(report: dict) -> dict[str, bool]:
 
 
 def run_sweep(policy: PolicyFn, *, robots: int = 10, hold_s: float = 10.0,
-              seed: int = 2026, quick: bool = False) -> dict:
-    """Every condition of the sweep; ``quick`` holds 6 s and uses 3 robots and 2 terrains."""
+              seed: int = 2026, quick: bool = False, base: EnvConfig | None = None) -> dict:
+    """Every condition of the sweep; ``quick`` holds 6 s and uses 3 robots and 2 terrains;
+    ``base``: the environment the conditions vary (an action latency, say)."""
     if quick:
         robots, hold_s = 3, 6.0
     commands = grid()
     started = time.perf_counter()
     report: dict = {'hold_s': hold_s, 'settle_s': 2.0, 'seed': seed}
     LOG.info('nominal robot, %d commands', len(commands))
-    report['nominal'] = summarise(hold_commands(policy, commands, hold_s=hold_s, seed=seed))
+    report['nominal'] = summarise(hold_commands(policy, commands, hold_s=hold_s, seed=seed,
+                                                base=base))
     LOG.info('%d randomised robots per command', robots)
     report['randomized'] = summarise(hold_commands(
         policy, np.repeat(commands, robots, axis=0), hold_s=hold_s, randomized=True,
-        noise=True, seed=seed + 1), robots=robots)
+        noise=True, seed=seed + 1, base=base), robots=robots)
     heights = ROUGH_HEIGHTS[::2][:2] if quick else ROUGH_HEIGHTS
     rough = [hold_commands(policy, np.array(ROUGH_COMMANDS), hold_s=hold_s, terrain='rough',
-                           rough_height=h, terrain_seed=k, seed=seed + 2 + k)
+                           rough_height=h, terrain_seed=k, seed=seed + 2 + k, base=base)
              for k, h in enumerate(heights)]
     merged = TrackingResult(*(np.concatenate([getattr(r, f.name) for r in rough])
                               for f in dataclasses.fields(TrackingResult)))

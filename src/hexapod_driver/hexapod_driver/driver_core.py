@@ -129,6 +129,7 @@ class CycleResult:
     state: SafetyState
     bus_time_s: float
     port_lost: str | None = None
+    read_at: float = 0.0  #: when this cycle's state read started (the core's clock)
 
 
 @dataclasses.dataclass
@@ -152,6 +153,8 @@ class DriverStatus:
     bus_time_s: list[float]
     command_age_s: float | None
     fast_sync: bool
+    #: state read start -> end of the Goal Current write computed from it (s), per command
+    state_to_goal_s: list[float] = dataclasses.field(default_factory=list)
 
 
 class DriverCore:
@@ -179,10 +182,14 @@ class DriverCore:
         self.reason = 'not configured'
         self.torque_enabled = False
         self.port_lost: str | None = None
-        #: latest command, its velocity feed-forward and its arrival time, swapped as
-        #: one tuple so the I/O thread never sees half of an update
-        self._latest: tuple[np.ndarray, np.ndarray | None, float] | None = None
+        #: latest command, its velocity feed-forward, its arrival time and when the state
+        #: read it answers started (None: unknown), swapped as one tuple so the I/O thread
+        #: never sees half of an update
+        self._latest: tuple[np.ndarray, np.ndarray | None, float, float | None] | None = None
         self._command: np.ndarray | None = None
+        #: the read the command being written answers, until its first write is timed
+        self._answers: float | None = None
+        self._state_to_goal: collections.deque[float] = collections.deque(maxlen=3000)
         self._armed_at = 0.0
         #: the servos' Bus Watchdog is still to be set by the control loop (see arm())
         self._watchdog_due = False
@@ -360,10 +367,15 @@ class DriverCore:
 
     # --- commands ---------------------------------------------------------------------
     def set_command(self, names: Sequence[str], *, position: Sequence[float] = (),
-                    velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> None:
+                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                    answers: float | None = None) -> None:
         """Store a JointState command (effort in torque mode, position + optional velocity
         feed-forward otherwise). Every field is checked, even one this mode ignores: a
-        message with a NaN or a mismatched array anywhere is rejected whole (design §3)."""
+        message with a NaN or a mismatched array anywhere is rejected whole (design §3).
+
+        ``answers``: when the state read the command was computed from started (a
+        cycle's ``read_at``); its first write is then timed from there (the state-to-goal
+        latency of :meth:`status`)."""
         try:
             if self.mode is ControlMode.TORQUE:
                 command = parse_effort_command(names, position, velocity, effort).effort
@@ -375,7 +387,7 @@ class DriverCore:
             self.rejected_commands += 1
             self.last_rejection = str(exc)
             raise
-        self._latest = (command, feed_forward, self._clock())
+        self._latest = (command, feed_forward, self._clock(), answers)
 
     # --- the cycle --------------------------------------------------------------------
     def _joint_reading(self, raw) -> JointReading:
@@ -406,7 +418,7 @@ class DriverCore:
         bus_time = self._clock() - start
         self._bus_times.append(bus_time)
         self.cycles += 1
-        return CycleResult(reading, self.state, bus_time)
+        return CycleResult(reading, self.state, bus_time, read_at=start)
 
     def _read(self, now: float) -> JointReading | None:
         try:
@@ -446,6 +458,8 @@ class DriverCore:
             return  # a command from before arming does not count
         if self._command is None:
             self._enter(SafetyState.ACTIVE, f'torque on, following {self.mode.command_topic}')
+        if self._command is not latest[0]:
+            self._answers = latest[3]
         self._command = latest[0]
         age = now - latest[2]
         if age > self.settings.command_timeout_periods * self.settings.period_s:
@@ -518,16 +532,22 @@ class DriverCore:
         return np.clip(raw, 0, self.model.position_resolution - 1)
 
     def _write_torque(self, tau: np.ndarray) -> None:
-        self._sync_write('goal_current', self.goal_current(tau))
+        if self._sync_write('goal_current', self.goal_current(tau)) \
+                and self._answers is not None and tau is self._command:
+            self._state_to_goal.append(self._clock() - self._answers)
+            self._answers = None
 
     def _write_position(self, q: np.ndarray) -> None:
         self._sync_write('goal_position', self.goal_position(q))
 
-    def _sync_write(self, name: str, values: np.ndarray) -> None:
+    def _sync_write(self, name: str, values: np.ndarray) -> bool:
+        """Write one item of every servo; False (logged) if the bus failed."""
         try:
             self.bus.sync_write(name, values)
         except CommError as exc:
             LOG.warning('%s', exc)
+            return False
+        return True
 
     def _poll_health(self) -> None:
         try:
@@ -572,4 +592,4 @@ class DriverCore:
             hardware_errors=dict(self.hardware_errors), health=dict(self.health),
             bus_time_s=list(self._bus_times),
             command_age_s=None if self._latest is None else now - self._latest[2],
-            fast_sync=self.bus.use_fast_sync)
+            fast_sync=self.bus.use_fast_sync, state_to_goal_s=list(self._state_to_goal))

@@ -187,6 +187,14 @@ def _percentile_ms(values: Sequence[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q) * 1000.0) if len(values) else 0.0
 
 
+#: joint_states stamps remembered for timing the commands that answer them (5 periods).
+READ_STAMPS_KEPT = 5
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 class DriverNode(LifecycleNode):
     """Lifecycle node: ROS interface, parameters, diagnostics; bus work in the core."""
 
@@ -204,6 +212,10 @@ class DriverNode(LifecycleNode):
         #: messages counted on this side, for a receiver to compare with its own count
         self.commands_received = 0
         self.joint_states_published = 0
+        #: stamp (ns) of each recent joint_states -> when its state read started; a
+        #: command echoes the stamp of the sample it answers (policy_node does)
+        self._read_at: collections.OrderedDict[int, float] = collections.OrderedDict()
+        self._read_at_lock = threading.Lock()  # not the bus lock: never held for a cycle
         values = PARAMETERS.declare(self, on_change=self._on_parameters_change)
         try:  # the driver's own limits: a bad -p value refuses the start, not configure
             driver_settings(values)
@@ -366,6 +378,10 @@ class DriverNode(LifecycleNode):
         if reading is not None:
             msg = JointState()
             msg.header.stamp = self.get_clock().now().to_msg()
+            with self._read_at_lock:
+                self._read_at[_stamp_ns(msg.header.stamp)] = result.read_at
+                while len(self._read_at) > READ_STAMPS_KEPT:
+                    self._read_at.popitem(last=False)
             msg.name = list(JOINT_NAMES)
             msg.position = reading.position.tolist()
             msg.velocity = reading.velocity.tolist()
@@ -380,9 +396,11 @@ class DriverNode(LifecycleNode):
         core = self.core
         if core is None:
             return
+        with self._read_at_lock:
+            answers = self._read_at.get(_stamp_ns(msg.header.stamp))
         try:
             core.set_command(msg.name, position=msg.position, velocity=msg.velocity,
-                             effort=msg.effort)
+                             effort=msg.effort, answers=answers)
         except CommandError as exc:
             self.get_logger().warning(f'rejected {core.mode.command_topic}: {exc}',
                                       throttle_duration_sec=1.0)
@@ -435,6 +453,10 @@ class DriverNode(LifecycleNode):
             'bus_time_ms_max': round(max(st.bus_time_s, default=0.0) * 1000.0, 3),
             'overruns': loop.overruns if loop is not None else 0,
             'late_max_ms': round(loop.late_max_s * 1e3, 3) if loop is not None else 0.0,
+            'state_to_goal_ms_p50': round(_percentile_ms(st.state_to_goal_s, 50), 3),
+            'state_to_goal_ms_p99': round(_percentile_ms(st.state_to_goal_s, 99), 3),
+            'state_to_goal_ms_max': round(max(st.state_to_goal_s, default=0.0) * 1e3, 3),
+            'commands_timed': len(st.state_to_goal_s),
             'cycle_time_ms_max_total': (round(loop.duration_max_s * 1e3, 3)
                                         if loop is not None else 0.0),
             'late_over_5ms': loop.late_over_5ms if loop is not None else 0,

@@ -147,6 +147,28 @@ def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> 
     assert core.state is SafetyState.ACTIVE
 
 
+def test_each_command_is_timed_once_from_the_state_read_it_answers(emulator,
+                                                                   make_core) -> None:
+    """State-to-goal latency: from the read a command answers to its first Goal Current
+    write (the next cycle's); rewrites and commands that name no read are not timed."""
+    core, clock = make_core()
+    core.arm()
+    clock.advance(PERIOD)
+    answered = core.cycle()
+    clock.advance(0.005)  # the policy's step
+    core.set_command(JOINT_NAMES, effort=[0.1] * 18, answers=answered.read_at)
+    run(core, clock, 3)
+    assert core.status().state_to_goal_s == pytest.approx([0.025])
+    core.set_command(JOINT_NAMES, effort=[0.2] * 18)
+    run(core, clock, 2)
+    assert len(core.status().state_to_goal_s) == 1
+    clock.advance(PERIOD)
+    answered = core.cycle()
+    core.set_command(JOINT_NAMES, effort=[0.3] * 18, answers=answered.read_at)
+    run(core, clock, 1)
+    assert core.status().state_to_goal_s == pytest.approx([0.025, 0.02])
+
+
 def test_positions_velocities_efforts_come_out_in_si_with_offsets(emulator,
                                                                   make_core) -> None:
     core, clock = make_core()

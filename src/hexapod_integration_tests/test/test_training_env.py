@@ -194,3 +194,31 @@ def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:
     assert set(spread.tolist()) == {0, 1, 2}
     stage3 = next(s for s in default_config().stages if s.name == 'stage3')
     assert stage3.env.terrain.initial_level_max > 0
+
+
+def test_an_action_latency_holds_the_previous_torque_for_its_physics_steps() -> None:
+    """A latency of a whole period applies nothing new in the first period (the robot
+    moves as one commanded zero); half a period moves it between the two."""
+    from training.config import DecapConfig, RandomizationConfig
+
+    nominal = dataclasses.replace(
+        SMALL, decap=DecapConfig(enabled=False),
+        randomization=dataclasses.replace(RandomizationConfig(), enabled=False,
+                                          obs_noise_level=0.0))
+    period = nominal.control_dt
+
+    def joints_after(latency: float, action: float, steps: int = 1) -> np.ndarray:
+        env = HexapodBatchEnv(dataclasses.replace(nominal, action_latency_s=(latency,) * 2),
+                              RewardConfig(), seed=4)
+        for _ in range(steps):
+            env.step(np.full((nominal.num_envs, NUM_JOINTS), action))
+        return env.qpos[:, env.ids.qpos_adr].copy()
+
+    at_once, idle = joints_after(0.0, 1.0), joints_after(0.0, 0.0)
+    np.testing.assert_allclose(joints_after(period, 1.0), idle, atol=1e-12)
+    half = joints_after(period / 2, 1.0)
+    for other in (at_once, idle):
+        assert np.abs(half - other).max() > 1e-4
+    # From the second period on the delayed robot is driven too.
+    assert np.abs(joints_after(period, 1.0, steps=2) - joints_after(0.0, 0.0, steps=2)
+                  ).max() > 1e-4
