@@ -185,12 +185,10 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: Stage 3 (policy v6c, a fine-tune of stage 2 on small and single-axis commands): the
 #: narrow kernels weigh twice stage 2's, so the last centimetres per second and the yaw
 #: drift under pure translation (a zero yaw command) pay more than the wide kernels.
-#: Policy v6h: the roll and pitch rate penalty 20 times the paper's: at -0.05 it cost
-#: 0.005 per step against ~5 of tracking (v6f's last update), and v6f's stair ascents were
-#: calm only where they were slow (torso figure 0.24 at 0.075 m/s, 0.34 at 0.13).
+#: (v6h raised ``base_angular_velocity`` to -1.0 here: 11 % calmer on flat ground, but 2
+#: randomised robots fell in the sweep and it tracked worse; training/README.md.)
 STAGE3_REWARDS: Mapping[str, float] = {
-    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'base_angular_velocity': -1.0}
+    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -366,10 +364,15 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # Policy v6f: its robots start spread over levels 0-3 (0-36 mm rises; the curriculum
     # takes them higher): v6c started all on level 0 and stalled on 2 of 20 descents (the
     # 60 mm course), v6e spread over all six and stalled on 4 of 13 ascents (36 mm).
+    # Policy v6i: an action latency of 0-25 ms per robot. The robot graph through
+    # hexapod_hil writes a command in the bus cycle after the state it answers (about one
+    # period), and v6f with 20 ms of latency walked 10-15 % over its commands (its map
+    # fitted without any): 16/34 sweep points instead of 27.
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3))
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3),
+        action_latency_s=(0.0, 0.025))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
