@@ -37,6 +37,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from hexapod_bringup.record import RecorderNode, message_class
+from hexapod_description.diagnostics import values_of
 from hexapod_bringup.recording import KNOWN_TOPICS
 
 _counter = itertools.count()
@@ -286,7 +287,20 @@ def test_a_stopping_recorder_first_takes_what_is_in_flight(tmp_path: pathlib.Pat
     try:
         pub = node.create_publisher(
             Twist, 'cmd_vel', QoSProfile(depth=sent, reliability=ReliabilityPolicy.RELIABLE))
-        wait_for(lambda: pub.get_subscription_count() > 0, timeout=120.0, what='the recorder')
+        # Both ends matched: the recorder says it recorded a first message. (A publisher
+        # that counts the subscription may still be unknown to the reader, which then
+        # drops what it sends until discovery ends: one run in seven here.)
+        recorded: list[str] = []
+        node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: recorded.extend(
+            values_of(s).get('topics_recorded', '') for s in m.status
+            if s.name.startswith(ns.strip('/') + '/')), 50)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        deadline = time.monotonic() + 120.0
+        while not any(f'{ns}/cmd_vel' in r.split(',') for r in recorded):
+            assert time.monotonic() < deadline, 'the recorder never recorded cmd_vel'
+            pub.publish(Twist(linear=Vector3(x=-1.0)))
+            executor.spin_once(timeout_sec=0.1)
         proc.send_signal(signal.SIGSTOP)
         for k in range(sent):
             pub.publish(Twist(linear=Vector3(x=float(k))))
@@ -299,7 +313,9 @@ def test_a_stopping_recorder_first_takes_what_is_in_flight(tmp_path: pathlib.Pat
             proc.kill()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    assert _twist_values(bag) == [float(k) for k in range(sent)]
+    values = _twist_values(bag)
+    assert 0.0 in values, values
+    assert values[values.index(0.0):] == [float(k) for k in range(sent)], values
 
 
 def test_a_stopping_recorder_waits_for_resends_only_after_it_lagged(tmp_path: pathlib.Path):

@@ -213,7 +213,8 @@ class DriverNode(LifecycleNode):
         self.commands_received = 0
         self.joint_states_published = 0
         #: stamp (ns) of each recent joint_states -> when its state read started; a
-        #: command echoes the stamp of the sample it answers (policy_node does)
+        #: command may echo the stamp of the sample it answers (policy_node stepping on
+        #: joint_states does)
         self._read_at: collections.OrderedDict[int, float] = collections.OrderedDict()
         self._read_at_lock = threading.Lock()  # not the bus lock: never held for a cycle
         values = PARAMETERS.declare(self, on_change=self._on_parameters_change)
@@ -397,7 +398,12 @@ class DriverNode(LifecycleNode):
         if core is None:
             return
         with self._read_at_lock:
+            # The sample the command echoes (a policy stepping on joint_states), else the
+            # newest one published before it came (a timer-driven policy used that one or,
+            # rarely, an older one: then the figure is a period short).
             answers = self._read_at.get(_stamp_ns(msg.header.stamp))
+            if answers is None and self._read_at:
+                answers = next(reversed(self._read_at.values()))
         try:
             core.set_command(msg.name, position=msg.position, velocity=msg.velocity,
                              effort=msg.effort, answers=answers)

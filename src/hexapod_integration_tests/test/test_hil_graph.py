@@ -216,7 +216,8 @@ def test_limp_start_then_enable_stands_the_robot_up_and_it_walks(tmp_path):
         assert probe.policy_state() == 'active'
         assert abs(probe.position[1] - start[1]) < 0.1 and probe.position[2] > 0.09
         # The driver times each policy command from the state read it answers (the
-        # policy echoes the joint_states stamp): the figure bench_hil reports.
+        # newest sample before it: the robot's policy steps on its own timer): the
+        # figure bench_hil reports.
         bus = probe.status['driver_node: bus'][2]
         assert int(bus['commands_timed']) > 0, bus
         assert 0.0 < float(bus['state_to_goal_ms_p50']) <= float(bus['state_to_goal_ms_max'])
