@@ -364,15 +364,12 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # Policy v6f: its robots start spread over levels 0-3 (0-36 mm rises; the curriculum
     # takes them higher): v6c started all on level 0 and stalled on 2 of 20 descents (the
     # 60 mm course), v6e spread over all six and stalled on 4 of 13 ascents (36 mm).
-    # Policy v6i: an action latency of 0-25 ms per robot. The robot graph through
-    # hexapod_hil writes a command in the bus cycle after the state it answers (about one
-    # period), and v6f with 20 ms of latency walked 10-15 % over its commands (its map
-    # fitted without any): 16/34 sweep points instead of 27.
+    # (v6i added a 0-25 ms action latency here, for the robot graph's ~25 ms: less
+    # overshoot at 20 ms, but no stair ascent at all; training/README.md.)
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3),
-        action_latency_s=(0.0, 0.025))
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
