@@ -118,11 +118,19 @@ def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
         try:
             runner.start()
             pids = runner.pids()
-            # driver.yaml's autostart arms the bus; a driver left in standby is armed here.
-            _wait(probe, runner, lambda: probe.bus.get('state') in ('standby', 'active'),
+            # driver.yaml's autostart arms the bus; a driver left in standby is armed here,
+            # and so is one that a start-up stall of a loaded host already sent to safe
+            # (a stale first command: CI, 2026-12-17), as an operator would.
+            _wait(probe, runner,
+                  lambda: probe.bus.get('state') in ('standby', 'active', 'safe'),
                   'a configured driver')
-            if probe.bus['state'] == 'standby':
+            if probe.bus['state'] != 'active':
                 _arm(probe, runner)
+            probe.policy = {}
+            _wait(probe, runner, lambda: probe.policy.get('state') in ('safe', 'active'),
+                  "the policy's state")
+            if probe.policy['state'] == 'safe':
+                _call(probe, runner, probe.enable, Trigger.Request())
             _wait(probe, runner, lambda: bool(np.all(_items(dxl, 'present_current') != 0)),
                   "the policy's torque in every servo")
             assert np.all(_items(dxl, 'torque_enable') == 1)
