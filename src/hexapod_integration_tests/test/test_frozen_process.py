@@ -90,6 +90,15 @@ def _arm(probe: DriverProbe, runner: GraphRunner) -> None:
     _call(probe, runner, probe.torque, SetBool.Request(data=True))
 
 
+def _enable_if_safe(probe: DriverProbe, runner: GraphRunner) -> None:
+    """Enable the policy if a status it sends from now on says it is safe."""
+    probe.policy = {}
+    _wait(probe, runner, lambda: probe.policy.get('state') in ('safe', 'active'),
+          "the policy's state")
+    if probe.policy['state'] == 'safe':
+        _call(probe, runner, probe.enable, Trigger.Request())
+
+
 @pytest.mark.timeout(400)
 def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
     namespace = f'/frozen_{os.getpid()}'
@@ -126,11 +135,7 @@ def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
                   'a configured driver')
             if probe.bus['state'] != 'active':
                 _arm(probe, runner)
-            probe.policy = {}
-            _wait(probe, runner, lambda: probe.policy.get('state') in ('safe', 'active'),
-                  "the policy's state")
-            if probe.policy['state'] == 'safe':
-                _call(probe, runner, probe.enable, Trigger.Request())
+            _enable_if_safe(probe, runner)
             _wait(probe, runner, lambda: bool(np.all(_items(dxl, 'present_current') != 0)),
                   "the policy's torque in every servo")
             assert np.all(_items(dxl, 'torque_enable') == 1)
@@ -152,11 +157,7 @@ def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
             _arm(probe, runner)
             # The policy itself went safe on waking if it found its inputs stale: a status
             # it sent seconds after it woke up says.
-            probe.policy = {}
-            _wait(probe, runner, lambda: probe.policy.get('state') in ('safe', 'active'),
-                  "the policy's state")
-            if probe.policy['state'] == 'safe':
-                _call(probe, runner, probe.enable, Trigger.Request())
+            _enable_if_safe(probe, runner)
             _wait(probe, runner, lambda: bool(np.all(_items(dxl, 'present_current') != 0)),
                   'torque again after re-arming')
             os.kill(pids['driver_node'], signal.SIGSTOP)
