@@ -11,6 +11,12 @@ rule (:class:`~hexapod_bringup.scenario.HeadingHold`, as a person at the teleop 
 end of the course without a fall within the time limit. Then push recovery on flat ground: lateral
 impulses of rising size during walking, survival rate per impulse and controller.
 
+``--hil`` runs the policy through the robot graph instead (``bringup hil``: hil_sim behind
+the emulated bus and EBIMU, driver_node, imu_node, policy_node with the robot's
+parameters), in real time, from a limp robot that the operator enables and that stands up
+before the course starts; the same seeds' robots, courses, operator and pushes. The
+position baseline needs the servos' own position loop, which hil_sim does not model.
+
 Writes ``<out>/report.json``, ``<out>/fig10_rates.png`` (roll and pitch rate over time,
 both controllers) and ``<out>/fig11_rms.png`` (RMS bars), like the paper's Fig. 10/11.
 """
@@ -30,7 +36,7 @@ import time
 import numpy as np
 
 from hexapod_bringup.graph import GraphError, load_graph
-from hexapod_bringup.run_sim import choose_controller, run_graph_profile
+from hexapod_bringup.run_sim import HIL_STAND_UP_S, choose_controller, run_graph_profile
 from hexapod_bringup.scenario import HeadingHold, Recording, Segment, compute_report
 from hexapod_description.model import STAIRS_COURSES
 
@@ -117,26 +123,37 @@ class Harness:
     controllers: tuple[str, ...]
     operator: HeadingHold | None = HeadingHold()  #: steers the course runs (not the pushes)
     record: bool = True  #: one bag per run in <out>/recordings/
+    hil: bool = False  #: the policy through ``bringup hil`` (real time) instead of the bridge
 
     def graph(self, controller: str):
+        if self.hil:
+            return load_graph('hil')
         return load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
 
     def run(self, controller: str, scene: str, seed: int, profile, until=None,
             events=(), tag: str = '', operator: HeadingHold | None = None
             ) -> tuple[Recording, str | None]:
-        sim = {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}
-        nodes = {'sim_bridge': sim}
+        run = f'{tag or scene}_{controller}_{seed}'
+        common = dict(until=until, events=events, log_dir=self.out / 'logs' / run,
+                      wall_limit_s=600.0, operator=operator,
+                      record=self.out / 'recordings' / run if self.record else None)
+        if self.hil:
+            # The robot graph as an operator runs it: the wall clock, the policy waiting
+            # in standby for ~/enable, a failed driver configure repeated.
+            nodes = {'hil_sim': {'scene': scene, **seed_physics(seed)},
+                     'policy_node': {'model_path': str(self.model)}}
+            return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
+                                     enable='policy_node/enable', enable_at_start=True,
+                                     reconfigure='driver_node', settle_s=HIL_STAND_UP_S,
+                                     **common)
+        nodes = {'sim_bridge': {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}}
         if controller == 'policy':
             # In lockstep the bridge waits for the policy, so no start-up stall can starve
             # it, and in standby (no commands) each sim step waits out the lockstep timeout:
             # take over at once.
             nodes['policy_node'] = {'model_path': str(self.model), 'autostart_steady_s': 0.0}
-        run = f'{tag or scene}_{controller}_{seed}'
         return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
-                                 overrides={'use_sim_time': True}, until=until, events=events,
-                                 log_dir=self.out / 'logs' / run, wall_limit_s=600.0,
-                                 operator=operator,
-                                 record=self.out / 'recordings' / run if self.record else None)
+                                 overrides={'use_sim_time': True}, **common)
 
 
 def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
@@ -247,12 +264,20 @@ def build_parser() -> argparse.ArgumentParser:
                         help='do not write a bag per run (<out>/recordings/<run>/)')
     parser.add_argument('--no-steer', action='store_true',
                         help='no operator: the course runs get the bare forward command')
+    parser.add_argument('--hil', action='store_true',
+                        help='the policy through the robot graph (bringup hil: hil_sim, '
+                             'driver_node, imu_node, policy_node), in real time; needs '
+                             '--controllers policy')
     return parser
 
 
 def main(args: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format='[stairs] %(message)s')
-    opts = build_parser().parse_args(args)
+    parser = build_parser()
+    opts = parser.parse_args(args)
+    if opts.hil and opts.controllers != ['policy']:
+        parser.error('--hil runs the torque policy only (hil_sim does not model the servos\' '
+                     'position loop the baseline needs): add --controllers policy')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     opts.out.mkdir(parents=True, exist_ok=True)
     model = None
@@ -263,9 +288,11 @@ def main(args: list[str] | None = None) -> int:
             LOG.error('%s', exc)
             return 2
     h = Harness(model, opts.out, tuple(opts.controllers),
-                None if opts.no_steer else HeadingHold(), record=not opts.no_record)
+                None if opts.no_steer else HeadingHold(), record=not opts.no_record,
+                hil=opts.hil)
     wall0 = time.monotonic()
     report: dict = {'model': str(model) if model else None, 'seeds': opts.seeds,
+                    'graph': 'hil' if opts.hil else 'sim (lockstep bridge)',
                     'seed_ranges': SEED_RANGES,
                     'operator': dataclasses.asdict(h.operator) if h.operator else None,
                     'courses': {}}

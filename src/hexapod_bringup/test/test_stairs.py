@@ -5,8 +5,9 @@ import math
 import pytest
 
 from hexapod_bringup.scenario import Recording
-from hexapod_bringup.stairs import (COURSE_SPEED, SEED_RANGES, aggregate, goal_x, reduction_pct,
-                                    run_metrics, seed_physics, time_limit)
+from hexapod_bringup.stairs import (COURSE_SPEED, SEED_RANGES, Harness, aggregate, goal_x,
+                                    reduction_pct, run_metrics, seed_physics, time_limit)
+from hexapod_bringup.stairs import main as stairs_main
 from hexapod_description.model import STAIRS_COURSES
 
 
@@ -54,3 +55,23 @@ def test_aggregate_and_reduction() -> None:
     assert agg['torso_osc_std'] == pytest.approx(math.sqrt(0.02))
     assert reduction_pct({'torso_osc_mean': 0.34747}, {'torso_osc_mean': 0.46253}) == \
         pytest.approx(24.88, abs=0.01)
+
+
+@pytest.mark.parametrize('controllers', [[], ['--controllers', 'baseline', 'policy'],
+                                         ['--controllers', 'baseline']])
+def test_hil_without_policy_only_is_refused_before_anything_runs(
+        controllers, tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as stop:
+        stairs_main(['--hil', '--out', str(tmp_path / 'out'), *controllers])
+    assert stop.value.code == 2
+    assert '--controllers policy' in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_the_hil_harness_runs_the_robot_graph_and_the_default_one_the_bridge(tmp_path) -> None:
+    hil = Harness(None, tmp_path, ('policy',), hil=True)
+    sim = Harness(None, tmp_path, ('policy', 'baseline'))
+    robot = {'hil_sim', 'driver_node', 'imu_node', 'policy_node'}
+    assert {n.name for n in hil.graph('policy').nodes} >= robot
+    assert 'sim_bridge' in {n.name for n in sim.graph('policy').nodes}
+    assert 'rtmg_node' in {n.name for n in sim.graph('baseline').nodes}

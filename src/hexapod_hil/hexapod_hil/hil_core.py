@@ -137,6 +137,8 @@ class HilSim:
         self._truth = self.core.ground_truth()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._push_lock = threading.Lock()
+        self._push = np.zeros(3)  #: torso kicks (m/s) that the next physics step applies
         self._sync()
 
     # --- lifecycle ----------------------------------------------------------------------
@@ -188,6 +190,10 @@ class HilSim:
     def step(self) -> None:
         """One physics step under the servos' present commands (see the module docstring)."""
         goals, qd = self._sync()
+        with self._push_lock:
+            push, self._push = self._push, np.zeros(3)
+        if push.any():
+            self.core.apply_push(push)
         self.core.apply_effort(self.servos.torque(goals, qd))
         self.core.step_control_period()
         imu = self.core.imu_reading()
@@ -207,6 +213,18 @@ class HilSim:
     def servo_states(self) -> dict[str, np.ndarray]:
         """Torque Enable, Goal Current and Bus Watchdog per joint (JOINT_NAMES order)."""
         return self.bus.servo_states(self.servos.ids)
+
+    def push(self, delta_v: Sequence[float]) -> None:
+        """Kick the torso by ``delta_v`` (m/s, world frame) at the next physics step, as
+        the sim bridge's ``sim/push`` does (the physics thread owns the MuJoCo data)."""
+        try:
+            kick = np.asarray(delta_v, dtype=np.float64)
+        except (TypeError, ValueError):
+            kick = np.full(1, np.nan)
+        if kick.shape != (3,) or not np.isfinite(kick).all():
+            raise ValueError(f'push must be 3 finite numbers (m/s), got {delta_v!r}')
+        with self._push_lock:
+            self._push = self._push + kick
 
     def set_missing_ids(self, ids: Sequence[int]) -> FaultConfig:
         """Servos that stop answering (and obeying), as a cut cable after them would."""

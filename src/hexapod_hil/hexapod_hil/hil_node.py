@@ -3,7 +3,9 @@
 The simulator itself talks to the robot graph only through its two serial lines (the
 Dynamixel bus and the EBIMU, each on a pty behind a stable link). This node adds what
 an evaluation needs beside them: ``sim/odom`` (the torso's ground truth, wall-clock
-stamps, reliable, depth 10, like the sim bridge's; evaluation only), ``/diagnostics``
+stamps, reliable, depth 10, like the sim bridge's; evaluation only), ``sim/push``
+(geometry_msgs/Vector3, a torso kick in m/s, world frame, as the bridge's: the stairs
+harness's push runs), ``/diagnostics``
 (status ``hil_sim: simulation``, kind ``mujoco``, with what the emulated servos hold, so
 a test reads Torque Enable and Goal Current from the emulator's side), and two
 run-time parameters that inject faults: ``faults.missing_ids`` (servos that stop
@@ -20,8 +22,10 @@ import sys
 from typing import Any, Sequence
 
 import numpy as np
+from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hexapod_description.diagnostics import KIND_MUJOCO, DiagnosticsPublisher, Level, \
     hardware_id
@@ -108,6 +112,9 @@ class HilSimNode(Node):
             raise StartupError(str(exc)) from exc
         self.frames = (p['odom_frame_id'], p['base_frame_id'])
         self._pub_odom = self.create_publisher(Odometry, 'sim/odom', 10)
+        self.pushes = self.rejected_pushes = 0
+        self.create_subscription(Vector3, 'sim/push', self._on_push,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self._diagnostics = DiagnosticsPublisher(self)
         self._hardware = hardware_id(KIND_MUJOCO, p['scene'])
         self._last = (self.sim.sim_time, self.get_clock().now().nanoseconds * 1e-9)
@@ -133,6 +140,17 @@ class HilSimNode(Node):
         sim.set_missing_ids(_ids(values['faults.missing_ids']))
         sim.set_imu_plugged(not values['faults.imu_unplugged'])
         return ''
+
+    def _on_push(self, msg: Vector3) -> None:
+        """Evaluation only: kick the torso by a world-frame velocity change (m/s)."""
+        try:
+            self.sim.push((msg.x, msg.y, msg.z))
+        except ValueError as err:
+            self.rejected_pushes += 1
+            self.get_logger().warning(f'push rejected: {err}')
+            return
+        self.pushes += 1
+        self.get_logger().info(f'push of ({msg.x:.3f}, {msg.y:.3f}, {msg.z:.3f}) m/s')
 
     def _publish_odom(self) -> None:
         self._pub_odom.publish(odometry_msg(self.sim.ground_truth(),
@@ -167,6 +185,7 @@ class HilSimNode(Node):
             'bus_replies_sent': sim.bus.stats.replies_sent,
             **{f'bus_{k}': v for k, v in sim.bus.bus_cycles().items()},
             'torso_height_m': round(float(sim.ground_truth().position[2]), 4),
+            'pushes': self.pushes, 'rejected_pushes': self.rejected_pushes,
         }
         self._diagnostics.publish([self._diagnostics.status(
             'simulation', level, message, values, self._hardware)])
