@@ -18,5 +18,6 @@
     shutdown_bits: 52             # overload | electrical shock | overheating (factory)
     health_period_s: 1.0
     reboot_settle_s: 0.5
+    write_on_arrival: false       # true: each command written as it comes (README, latency)
     diagnostics_period_s: 1.0
     autostart: true

@@ -7,8 +7,10 @@ emulator and a fake clock. Safety states (the stack's one
 :class:`~hexapod_description.safety.SafetyState`) follow docs/design.md §7:
 
 * ``standby``: torque off, no fault (after configure, after a reboot).
-* ``active``: torque on; the latest command is applied every cycle. Until the first
-  command after arming, torque commands are 0 (position mode: hold the pose).
+* ``active``: torque on; the latest command is applied every cycle (with
+  ``write_on_arrival``, as soon as it comes, by :meth:`DriverCore.write_arrived` from the
+  I/O thread, and the cycle does not write it again). Until the first command after
+  arming, torque commands are 0 (position mode: hold the pose).
 * ``safe``: entered on a stale command (no command for ``command_timeout_periods``),
   on bus errors beyond the tolerated window, on a hardware error (alert bit) or a
   bus-watchdog error, or on an explicit stop; commands damping ``-Kd qd`` for
@@ -76,6 +78,7 @@ class DriverSettings:
     shutdown_bits: int = 52
     health_period_s: float = 1.0
     reboot_settle_s: float = 0.5
+    write_on_arrival: bool = False
 
     def validate(self) -> 'DriverSettings':
         def need(ok: bool, name: str, rule: str) -> None:
@@ -187,6 +190,9 @@ class DriverCore:
         #: never sees half of an update
         self._latest: tuple[np.ndarray, np.ndarray | None, float, float | None] | None = None
         self._command: np.ndarray | None = None
+        #: the command the last successful goal write carried (``write_on_arrival``: the
+        #: cycle does not write it again)
+        self._written: np.ndarray | None = None
         #: the read the command being written answers, until its first write is timed
         self._answers: float | None = None
         self._state_to_goal: collections.deque[float] = collections.deque(maxlen=3000)
@@ -289,7 +295,7 @@ class DriverCore:
         self.torque_enabled = True
         self._watchdog_due = self.settings.bus_watchdog_ms > 0
         self._latest = None
-        self._command = None
+        self._command = self._written = None
         self._armed_at = self._clock()
         self._safe_since = None
         self.consecutive_failures = 0
@@ -411,14 +417,40 @@ class DriverCore:
                 self._last_health = start
                 self._poll_health()
         except PortLostError as exc:
-            self.port_lost = str(exc)
-            self.torque_enabled = False
-            self._enter_safe(f'serial port lost: {exc}')
+            self._lose_port(exc)
             return CycleResult(None, self.state, self._clock() - start, self.port_lost)
         bus_time = self._clock() - start
         self._bus_times.append(bus_time)
         self.cycles += 1
         return CycleResult(reading, self.state, bus_time, read_at=start)
+
+    def write_arrived(self) -> bool:
+        """With ``write_on_arrival``: write the command that came since the last goal
+        write now, between cycles (from the I/O thread, which the node wakes on each
+        command), so it lands a controller step after the state it answers instead of in
+        the next cycle. True if it was written; nothing happens in ``standby`` or ``safe``,
+        before the first cycle after arming (the Bus Watchdog is not yet set) or without
+        a new command."""
+        if not (self.settings.write_on_arrival and self.torque_enabled
+                and self.state is SafetyState.ACTIVE and not self._watchdog_due
+                and not self.port_lost and self.bus.is_open):
+            return False
+        now = self._clock()
+        self._supervise(now, None)
+        if self.state is not SafetyState.ACTIVE or self._command is None \
+                or self._command is self._written:
+            return False
+        try:
+            self._write(now, None)
+        except PortLostError as exc:
+            self._lose_port(exc)
+            return False
+        return self._command is self._written
+
+    def _lose_port(self, exc: PortLostError) -> None:
+        self.port_lost = str(exc)
+        self.torque_enabled = False
+        self._enter_safe(f'serial port lost: {exc}')
 
     def _read(self, now: float) -> JointReading | None:
         try:
@@ -498,6 +530,9 @@ class DriverCore:
                 return
             self._write_damping(reading)
             return
+        if self.settings.write_on_arrival and self._command is not None \
+                and self._command is self._written:
+            return  # on the bus since it came
         if self.mode is ControlMode.TORQUE:
             tau = self._command if self._command is not None else np.zeros(len(JOINT_NAMES))
             self._write_torque(tau)
@@ -532,13 +567,21 @@ class DriverCore:
         return np.clip(raw, 0, self.model.position_resolution - 1)
 
     def _write_torque(self, tau: np.ndarray) -> None:
-        if self._sync_write('goal_current', self.goal_current(tau)) \
-                and self._answers is not None and tau is self._command:
-            self._state_to_goal.append(self._clock() - self._answers)
-            self._answers = None
+        if self._sync_write('goal_current', self.goal_current(tau)):
+            self._wrote(tau)
 
     def _write_position(self, q: np.ndarray) -> None:
-        self._sync_write('goal_position', self.goal_position(q))
+        if self._sync_write('goal_position', self.goal_position(q)):
+            self._wrote(q)
+
+    def _wrote(self, goal: np.ndarray) -> None:
+        """A goal write succeeded: time the command it carried, once."""
+        if goal is not self._command:
+            return
+        self._written = goal
+        if self._answers is not None:
+            self._state_to_goal.append(self._clock() - self._answers)
+            self._answers = None
 
     def _sync_write(self, name: str, values: np.ndarray) -> bool:
         """Write one item of every servo; False (logged) if the bus failed."""

@@ -109,6 +109,8 @@ PARAMETERS = ParamTable(
                  low=0.1, high=60.0),
         _setting('reboot_settle_s', 0.5,
                  'wait after a reboot before the servos are pinged (s)', low=0.0, high=10.0),
+        _setting('write_on_arrival', False,
+                 'write each command as it comes (I/O thread woken), not at the next cycle'),
         _setting('diagnostics_period_s', 1.0, 'period of the diagnostics message (s)',
                  low=0.1, high=10.0),
         _setting('autostart', True,
@@ -124,11 +126,15 @@ def driver_settings(values: Mapping[str, Any]) -> DriverSettings:
 
 
 class ControlLoop:
-    """The I/O thread: runs ``step`` every period on an absolute schedule."""
+    """The I/O thread: runs ``step`` every period on an absolute schedule; between steps,
+    ``on_wake`` each time :meth:`wake` is called (a command to write now)."""
 
-    def __init__(self, period_s: float, step: Callable[[], bool]) -> None:
+    def __init__(self, period_s: float, step: Callable[[], bool],
+                 on_wake: Callable[[], None] | None = None) -> None:
         self.period_s = period_s
         self._step = step
+        self._on_wake = on_wake
+        self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.starts: collections.deque[float] = collections.deque(maxlen=500)
@@ -143,8 +149,13 @@ class ControlLoop:
         self._thread = threading.Thread(target=self._run, name='dxl_io', daemon=True)
         self._thread.start()
 
+    def wake(self) -> None:
+        """Run ``on_wake`` in the I/O thread as soon as it is between steps."""
+        self._wake.set()
+
     def stop(self) -> None:
         self._stop.set()
+        self._wake.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
         self._thread = None
@@ -171,7 +182,18 @@ class ControlLoop:
             if deadline < now:
                 self.overruns += 1
                 deadline = now
-            self._stop.wait(deadline - now)
+            self._idle_until(deadline)
+
+    def _idle_until(self, deadline: float) -> None:
+        """Wait for the next step's time, running ``on_wake`` whenever woken."""
+        while not self._stop.is_set():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return
+            if self._wake.wait(remaining):
+                self._wake.clear()
+                if self._on_wake is not None and not self._stop.is_set():
+                    self._on_wake()
 
     def rate_hz(self, window_s: float = 1.0) -> float:
         starts = list(self.starts)
@@ -311,7 +333,8 @@ class DriverNode(LifecycleNode):
                 core.arm()
             except BusError as exc:
                 return self._fail(f'activate: {exc}')
-        self.loop = ControlLoop(core.settings.period_s, self._step)
+        self.loop = ControlLoop(core.settings.period_s, self._step,
+                                on_wake=self._write_arrived)
         self.loop.start()
         self._lifecycle = 'active'
         return TransitionCallbackReturn.SUCCESS
@@ -391,6 +414,10 @@ class DriverNode(LifecycleNode):
             self.joint_states_published += 1
         return True
 
+    def _write_arrived(self) -> None:
+        with self._lock:
+            self._core.write_arrived()
+
     # --- callbacks --------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         self.commands_received += 1
@@ -410,6 +437,10 @@ class DriverNode(LifecycleNode):
         except CommandError as exc:
             self.get_logger().warning(f'rejected {core.mode.command_topic}: {exc}',
                                       throttle_duration_sec=1.0)
+            return
+        loop = self.loop
+        if core.settings.write_on_arrival and loop is not None:
+            loop.wake()
 
     def _on_torque(self, request: SetBool.Request, response: SetBool.Response):
         if self._lifecycle != 'active' or self.core is None:

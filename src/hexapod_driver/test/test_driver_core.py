@@ -169,6 +169,51 @@ def test_each_command_is_timed_once_from_the_state_read_it_answers(emulator,
     assert core.status().state_to_goal_s == pytest.approx([0.025, 0.02])
 
 
+def test_on_arrival_a_command_is_written_between_cycles_once_and_timed(
+        emulator, make_core) -> None:
+    """``write_on_arrival``: a command is on the bus as it comes (a controller step after
+    the read it answers) and the next cycle does not write it again; nothing is written
+    before the first cycle after arming, without a new command, or in safe."""
+    core, clock = make_core(write_on_arrival=True)
+    core.arm()
+    core.set_command(JOINT_NAMES, effort=[0.1] * 18)
+    assert not core.write_arrived(), 'the first cycle sets the Bus Watchdog first'
+    clock.advance(PERIOD)
+    answered = core.cycle()
+    clock.advance(0.005)  # the policy's step
+    tau = np.linspace(-1.5, 1.5, 18)
+    core.set_command(JOINT_NAMES, effort=tau.tolist(), answers=answered.read_at)
+    assert core.write_arrived()
+    settle(core)
+    np.testing.assert_array_less(np.abs(goal_currents(emulator) - expected_current(tau)),
+                                 1.0 + 1e-9)
+    assert core.status().state_to_goal_s == pytest.approx([0.005])
+    assert not core.write_arrived(), 'nothing new to write'
+    emulator.set_item(1, 'goal_current', 7)  # a marker the cycle would overwrite
+    run(core, clock, 1)
+    settle(core)
+    assert emulator.read_item(1, 'goal_current') == 7
+    run(core, clock, 3)  # no command for 4 periods: safe
+    assert core.state is SafetyState.SAFE
+    core.set_command(JOINT_NAMES, effort=[0.5] * 18)
+    assert not core.write_arrived()
+    assert core.state is SafetyState.SAFE
+
+
+def test_without_write_on_arrival_nothing_is_written_between_cycles(
+        emulator, make_core) -> None:
+    core, clock = make_core()
+    core.arm()
+    run(core, clock, 1)
+    core.set_command(JOINT_NAMES, effort=[0.5] * 18)
+    assert not core.write_arrived()
+    settle(core)
+    assert not goal_currents(emulator).any()
+    run(core, clock, 1)
+    settle(core)
+    assert goal_currents(emulator).all()
+
+
 def test_positions_velocities_efforts_come_out_in_si_with_offsets(emulator,
                                                                   make_core) -> None:
     core, clock = make_core()
