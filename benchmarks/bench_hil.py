@@ -15,6 +15,12 @@ on ``config/hil.yaml``, the robot's parameter files, only the two port links cha
   the moment of each receiver status, interpolated between the sender's statuses: the
   difference is the loss plus what was in flight, one or two messages); each process's
   resident memory after the first minute and at the end; safety transitions seen.
+* ``latency``: the same walk for ``HEXAPOD_BENCH_LATENCY_S`` seconds (default 60) per way
+  of answering a sample (:data:`LATENCY_MODES`): the robot's configuration (the driver
+  writes the command it holds in its next cycle, the policy steps on its timer), the
+  driver writing each command as it comes (``write_on_arrival``), and that with the
+  policy stepping on each sample (``loop_trigger: joint_states``): the driver's
+  state-to-goal latency, its lateness, the policy's missed deadlines and the loss.
 
 Nodes run with the graph's real-time settings where the kernel grants them (root here).
 Nothing is asserted; figures go to out/bench/hil.json. ``HEXAPOD_BENCH_SOAK_S=0`` skips
@@ -39,6 +45,13 @@ LOG = logging.getLogger('bench_hil')
 BAUDS = (1_000_000, 2_000_000, 3_000_000, 4_000_000)
 BUS_WINDOW_S = 8.0
 START_S = 90.0
+#: Ways of answering a state sample, as node parameter overrides of the robot graph.
+LATENCY_MODES = {
+    'next_cycle': {},
+    'on_arrival': {'driver_node': {'write_on_arrival': True}},
+    'on_arrival_joint_states': {'driver_node': {'write_on_arrival': True},
+                                'policy_node': {'loop_trigger': 'joint_states'}},
+}
 
 
 class _Probe:
@@ -184,11 +197,11 @@ def _loss(sender: list[tuple[float, dict[str, str]]], sent_key: str,
             'sent_final': int(sent[-1]), 'received_final': int(rows[-1][1])}
 
 
-def soak(duration_s: float) -> dict:
+def soak(duration_s: float, overrides: dict | None = None) -> dict:
     """The whole graph walking for ``duration_s`` after the stand-up."""
     names = ('hil_sim', 'driver_node', 'imu_node', 'policy_node')
     with tempfile.TemporaryDirectory(prefix='bench_hil_soak_') as tmp:
-        runner, namespace = _graph(pathlib.Path(tmp), names, {})
+        runner, namespace = _graph(pathlib.Path(tmp), names, overrides or {})
         probe = _Probe(namespace)
         try:
             runner.start()
@@ -263,6 +276,15 @@ def main(out_dir: pathlib.Path) -> dict:
     for baud in BAUDS:
         figures['bus_cycle'][f'{baud // 1_000_000}M'] = bus_cycle(baud)
         LOG.info('%d Mbit/s: %s', baud // 1_000_000, figures['bus_cycle'][f'{baud // 1_000_000}M'])
+    latency_s = float(os.environ.get('HEXAPOD_BENCH_LATENCY_S', '60'))
+    if latency_s > 0:
+        figures['latency'] = {}
+        for mode, overrides in LATENCY_MODES.items():
+            run = soak(latency_s, overrides)
+            figures['latency'][mode] = {'overrides': overrides, **{k: run[k] for k in (
+                'duration_s', 'steal_share', 'state_to_goal_ms', 'driver', 'policy',
+                'commands', 'policy_transitions')}}
+            LOG.info('latency %s: state to goal %s', mode, run['state_to_goal_ms'])
     soak_s = float(os.environ.get('HEXAPOD_BENCH_SOAK_S', '600'))
     if soak_s > 0:
         figures['soak'] = soak(soak_s)
