@@ -35,7 +35,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, Level, status_namespace, \
     values_of
@@ -87,14 +87,18 @@ class ScenarioNode(Node):
     ``rec.events``. ``reconfigure`` names a managed node (the robot graph's
     ``driver_node``): when its status says it is ``unconfigured`` on an error (its
     start-up found no answer on the bus), the operator asks it to configure and activate
-    again, at most :data:`RECONFIGURE_TRIES` times.
+    again, at most :data:`RECONFIGURE_TRIES` times. ``rearm`` names that node's
+    std_srvs/SetBool ``~/torque``: when the node goes ``safe`` before the profile has
+    started (a start-up stall tripped it; ``safe`` is latched), the operator turns its
+    torque on again, as often; after any such trip the settling starts over once the
+    controller is enabled and the node re-armed.
     """
 
     def __init__(self, profile=DEFAULT_PROFILE, settle_s: float = 1.0,
                  until: Callable[[Recording], bool] | None = None,
                  operator: HeadingHold | None = None, wait_for_recorder: bool = False,
                  enable: str = '', enable_at_start: bool = True,
-                 reconfigure: str = '', **kwargs: Any) -> None:
+                 reconfigure: str = '', rearm: str = '', **kwargs: Any) -> None:
         super().__init__('scenario', **kwargs)
         self.profile = profile
         self.recorder_ready = not wait_for_recorder
@@ -138,6 +142,34 @@ class ScenarioNode(Node):
         self._lifecycle_pending = False
         if reconfigure:
             self._lifecycle = self.create_client(ChangeState, f'{reconfigure}/change_state')
+        self._rearm = self.create_client(SetBool, rearm) if rearm else None
+        self._rearm_node = rearm.split('/')[0]
+        self.rearmed = 0  #: torque-on requests sent after a trip before the profile
+        self._rearm_due = False
+        self._rearm_pending = False
+        if rearm:
+            self.create_timer(0.5, self._try_rearm)
+
+    def _try_rearm(self) -> None:
+        """Turn a tripped node's torque on again, as an operator would (``rearm``)."""
+        if not self._rearm_due or self._rearm_pending or not self._rearm.service_is_ready():
+            return
+        if self.rearmed >= RECONFIGURE_TRIES:
+            return
+        self.rearmed += 1
+        LOG.info('%s: torque on again after a trip before the profile (%d of %d)',
+                 self._rearm.srv_name, self.rearmed, RECONFIGURE_TRIES)
+        self._rearm_pending = True
+        future = self._rearm.call_async(SetBool.Request(data=True))
+        future.add_done_callback(self._rearm_answered)
+
+    def _rearm_answered(self, future: Any) -> None:
+        self._rearm_pending = False
+        result = future.result()
+        if result is not None and result.success:
+            self._rearm_due = False
+        elif result is not None:
+            LOG.info('%s refused: %s', self._rearm.srv_name, result.message)
 
     def _configure_again(self, why: str) -> None:
         """Repeat a failed configure, then activate, as an operator would."""
@@ -233,16 +265,27 @@ class ScenarioNode(Node):
             self.rec.events.append(event)
             LOG.info('%s -> %s at t=%.2f s: %s', status.name, event['state'], event['t'],
                      event['reason'])
-            if event['state'] == 'safe' and self.t0 is None and hasattr(self, '_enable'):
-                LOG.info('safe before the profile started: enabling again, as an operator')
-                self.enabled = False
+            if event['state'] == 'safe' and self.elapsed < 0.0:
+                self._tripped_before_start(node)
+
+    def _tripped_before_start(self, node: str) -> None:
+        """A node went safe while the robot settled: enable (and re-arm) it again and
+        settle anew, as an operator would before starting the profile."""
+        if hasattr(self, '_enable'):
+            LOG.info('safe before the profile started: enabling again, as an operator')
+            self.enabled = False
+        if self._rearm is not None and node == self._rearm_node:
+            self._rearm_due = True
+        self.t0 = None
+        self.controller_seen = False
 
     def _on_controller_command(self, msg: JointState) -> None:
         self.controller_seen = True
 
     def _on_latest_odom(self, msg: Odometry) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self.t0 is None and self.controller_seen and self.recorder_ready:
+        if self.t0 is None and self.controller_seen and self.recorder_ready \
+                and self.enabled and not self._rearm_due:
             self.t0 = stamp + self.settle_s
             self.rec.start_s = self.t0
         self.sim_now = stamp
@@ -291,14 +334,16 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
                       operator: HeadingHold | None = None,
                       record: pathlib.Path | None = None, enable: str = '',
                       enable_at_start: bool = True, reconfigure: str = '',
-                      settle_s: float = 1.0) -> tuple[Recording, str | None]:
+                      rearm: str = '', settle_s: float = 1.0
+                      ) -> tuple[Recording, str | None]:
     """Run ``graph`` through ``profile``; return the recording and a failure reason or None.
 
     ``record``: a bag directory the graph's ``record`` node writes (replaced if it exists).
     ``enable``: a std_srvs/Trigger service the operator calls until it succeeds (the
     robot graph's ``policy_node/enable``), with ``enable_at_start`` false only after a
     trip before the profile's start; ``reconfigure``: a managed node whose failed
-    configure the operator repeats (see :class:`ScenarioNode`); ``settle_s``: sim time
+    configure the operator repeats and ``rearm`` its ``~/torque`` service, called after a
+    trip before the profile's start (see :class:`ScenarioNode`); ``settle_s``: sim time
     between the
     controller's first command and the profile's start (a limp robot stands up in it).
 
@@ -316,7 +361,7 @@ def run_graph_profile(graph: GraphSpec, profile: Sequence[Segment], *,
     scenario = ScenarioNode(profile=profile, until=until, operator=operator,
                             wait_for_recorder=record is not None, enable=enable,
                             enable_at_start=enable_at_start, settle_s=settle_s,
-                            reconfigure=reconfigure)
+                            reconfigure=reconfigure, rearm=rearm)
     pending = sorted(events, key=lambda e: e[0])
     reason = None
     deadline = time.monotonic() + wall_limit_s
@@ -454,6 +499,7 @@ def main(args: list[str] | None = None) -> int:
                                     enable='policy_node/enable' if controller == 'policy'
                                     else '', enable_at_start=opts.hil,
                                     reconfigure='driver_node' if opts.hil else '',
+                                    rearm='driver_node/torque' if opts.hil else '',
                                     settle_s=HIL_STAND_UP_S if opts.hil else 1.0)
     wall = time.monotonic() - wall0
     if reason is not None:

@@ -144,7 +144,8 @@ class Harness:
                      'policy_node': {'model_path': str(self.model)}}
             return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
                                      enable='policy_node/enable', enable_at_start=True,
-                                     reconfigure='driver_node', settle_s=HIL_STAND_UP_S,
+                                     reconfigure='driver_node', rearm='driver_node/torque',
+                                     settle_s=HIL_STAND_UP_S,
                                      **common)
         nodes = {'sim_bridge': {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}}
         if controller == 'policy':

@@ -1,4 +1,5 @@
-"""``run_sim --hil``'s operator repeats the driver's failed configure, as a person would.
+"""``run_sim --hil``'s operator repeats the driver's failed configure and re-arms a driver
+that a start-up stall tripped before the profile, as a person would.
 
 A managed node named ``driver_node`` (rclpy's LifecycleNode over real DDS) fails its
 first configures the way the driver does when no servo answered (``unconfigured`` with an
@@ -17,6 +18,8 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.node import Node
+from std_srvs.srv import SetBool
 
 from hexapod_bringup.run_sim import RECONFIGURE_TRIES, ScenarioNode
 from hexapod_description.diagnostics import DiagnosticsPublisher, Level
@@ -90,4 +93,59 @@ def test_a_failed_configure_is_repeated_a_bounded_number_of_times(failures: int)
         executor.shutdown()
         scenario.destroy_node()
         managed.destroy_node()
+        rclpy.try_shutdown()
+
+
+class TrippingDriver(Node):
+    """A ``driver_node`` whose bus status says ``safe`` (latched) until ``~/torque true``."""
+
+    def __init__(self, namespace: str) -> None:
+        super().__init__('driver_node', namespace=namespace)
+        self.state = 'active'
+        self.torque_requests = 0
+        self._diagnostics = DiagnosticsPublisher(self)
+        self.create_service(SetBool, '~/torque', self._on_torque)
+        self.create_timer(0.1, self._publish_status)
+
+    def trip(self) -> None:
+        self.state = 'safe'
+
+    def _on_torque(self, request: SetBool.Request, response: SetBool.Response):
+        self.torque_requests += 1
+        if request.data:
+            self.state = 'active'
+        response.success, response.message = True, f'torque {request.data}'
+        return response
+
+    def _publish_status(self) -> None:
+        level = Level.ERROR if self.state == 'safe' else Level.OK
+        self._diagnostics.publish([self._diagnostics.status(
+            'bus', level, self.state, {'lifecycle': 'active', 'state': self.state},
+            'dynamixel:test')])
+
+
+def test_a_driver_tripped_before_the_profile_is_rearmed_a_bounded_number_of_times():
+    namespace = f'/rearm{os.getpid()}_{next(_counter)}'
+    rclpy.init()
+    driver = TrippingDriver(namespace)
+    scenario = ScenarioNode(rearm='driver_node/torque', namespace=namespace)
+    executor = SingleThreadedExecutor()
+    for node in (driver, scenario):
+        executor.add_node(node)
+    try:
+        assert _spin(executor, lambda: bool(scenario.rec.events), 30.0), 'no first status'
+        for round_ in range(1, RECONFIGURE_TRIES + 1):
+            driver.trip()
+            assert _spin(executor, lambda: driver.state == 'active', 30.0), round_
+            assert driver.torque_requests == scenario.rearmed == round_
+            assert _spin(executor, lambda: scenario.rec.events[-1]['state'] == 'active', 30.0)
+        driver.trip()  # once more: given up, the run will show the trip
+        _spin(executor, lambda: False, 2.0)
+        assert driver.state == 'safe' and driver.torque_requests == RECONFIGURE_TRIES
+        assert [e['state'] for e in scenario.rec.events].count('safe') == RECONFIGURE_TRIES + 1
+        assert scenario.t0 is None, 'the profile does not start while the driver is safe'
+    finally:
+        executor.shutdown()
+        scenario.destroy_node()
+        driver.destroy_node()
         rclpy.try_shutdown()
