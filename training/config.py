@@ -186,7 +186,9 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: narrow kernels weigh twice stage 2's, so the last centimetres per second and the yaw
 #: drift under pure translation (a zero yaw command) pay more than the wide kernels.
 #: (v6h raised ``base_angular_velocity`` to -1.0 here: 11 % calmer on flat ground, but 2
-#: randomised robots fell in the sweep and it tracked worse; training/README.md.)
+#: randomised robots fell in the sweep and it tracked worse; v6j's -0.3 recovered every
+#: push but stalled on both stair courses and fell 4 times in 20 on rough ground;
+#: training/README.md.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
 
