@@ -12,8 +12,10 @@ nodes:
     # The emulated servos stand in for hardware that answers within its Return Delay
     # Time: above the driver (85), or a busy machine delays replies past the driver's
     # 1 ms-latency-timer timeouts. Where real-time scheduling is refused, replies are late
-    # under load and the driver counts bus errors.
-    realtime: priority=90,lock_memory=1
+    # under load and the driver counts bus errors. gc=freeze as the robot's nodes: a full
+    # collection of its ~80000 start-up objects takes ~30 ms, every thread of it (the
+    # servos' replies, the physics) held meanwhile.
+    realtime: priority=90,lock_memory=1,gc=freeze
     stop_last: true
   - name: driver_node
     package: hexapod_driver
