@@ -57,6 +57,9 @@ SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')
 HIL_STAND_UP_S = 3.0
 #: How often the operator repeats a managed node's failed configure before giving up.
 RECONFIGURE_TRIES = 3
+#: Safety trips before the profile's start (of any node) after which the operator stops
+#: enabling and re-arming: the run then starts on what is left, the trips in its events.
+PRESTART_TRIPS = 6
 
 
 def shipped_policy() -> pathlib.Path | None:
@@ -139,6 +142,7 @@ class ScenarioNode(Node):
             self.create_timer(0.5, self._try_enable)
         self._reconfigure = reconfigure
         self.reconfigured = 0  #: configure + activate rounds asked for
+        self.trips_before_start = 0  #: safe transitions seen before the profile started
         self._lifecycle_pending = False
         if reconfigure:
             self._lifecycle = self.create_client(ChangeState, f'{reconfigure}/change_state')
@@ -270,7 +274,12 @@ class ScenarioNode(Node):
 
     def _tripped_before_start(self, node: str) -> None:
         """A node went safe while the robot settled: enable (and re-arm) it again and
-        settle anew, as an operator would before starting the profile."""
+        settle anew, as an operator would before starting the profile, up to
+        :data:`PRESTART_TRIPS` times."""
+        self.trips_before_start += 1
+        if self.trips_before_start > PRESTART_TRIPS:
+            LOG.info('%d trips before the profile started: no more enabling', PRESTART_TRIPS)
+            return
         if hasattr(self, '_enable'):
             LOG.info('safe before the profile started: enabling again, as an operator')
             self.enabled = False

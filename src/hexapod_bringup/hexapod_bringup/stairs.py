@@ -36,7 +36,8 @@ import time
 import numpy as np
 
 from hexapod_bringup.graph import GraphError, load_graph
-from hexapod_bringup.run_sim import HIL_STAND_UP_S, choose_controller, run_graph_profile
+from hexapod_bringup.run_sim import (HIL_STAND_UP_S, choose_controller, run_graph_profile,
+                                     with_realtime)
 from hexapod_bringup.scenario import HeadingHold, Recording, Segment, compute_report
 from hexapod_description.model import STAIRS_COURSES
 
@@ -124,11 +125,14 @@ class Harness:
     operator: HeadingHold | None = HeadingHold()  #: steers the course runs (not the pushes)
     record: bool = True  #: one bag per run in <out>/recordings/
     hil: bool = False  #: the policy through ``bringup hil`` (real time) instead of the bridge
+    realtime: str = ''  #: every node's real-time settings ('' = the graph file's)
 
     def graph(self, controller: str):
         if self.hil:
-            return load_graph('hil')
-        return load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
+            graph = load_graph('hil')
+        else:
+            graph = load_graph('sim_policy' if controller == 'policy' else 'sim_baseline')
+        return with_realtime(graph, self.realtime) if self.realtime else graph
 
     def run(self, controller: str, scene: str, seed: int, profile, until=None,
             events=(), tag: str = '', operator: HeadingHold | None = None
@@ -269,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='the policy through the robot graph (bringup hil: hil_sim, '
                              'driver_node, imu_node, policy_node), in real time; needs '
                              '--controllers policy')
+    parser.add_argument('--realtime', default='', metavar='SETTINGS',
+                        help="every node's real-time settings instead of the graph file's, "
+                             'as run_sim --realtime (priority=0: normal scheduling)')
     return parser
 
 
@@ -290,10 +297,16 @@ def main(args: list[str] | None = None) -> int:
             return 2
     h = Harness(model, opts.out, tuple(opts.controllers),
                 None if opts.no_steer else HeadingHold(), record=not opts.no_record,
-                hil=opts.hil)
+                hil=opts.hil, realtime=opts.realtime)
+    try:
+        h.graph(opts.controllers[0])
+    except GraphError as exc:
+        LOG.error('%s', exc)
+        return 2
     wall0 = time.monotonic()
     report: dict = {'model': str(model) if model else None, 'seeds': opts.seeds,
                     'graph': 'hil' if opts.hil else 'sim (lockstep bridge)',
+                    'realtime': opts.realtime or "the graph file's",
                     'seed_ranges': SEED_RANGES,
                     'operator': dataclasses.asdict(h.operator) if h.operator else None,
                     'courses': {}}

@@ -75,3 +75,12 @@ def test_the_hil_harness_runs_the_robot_graph_and_the_default_one_the_bridge(tmp
     assert {n.name for n in hil.graph('policy').nodes} >= robot
     assert 'sim_bridge' in {n.name for n in sim.graph('policy').nodes}
     assert 'rtmg_node' in {n.name for n in sim.graph('baseline').nodes}
+
+
+def test_realtime_settings_replace_every_nodes_and_bad_ones_are_refused(tmp_path) -> None:
+    h = Harness(None, tmp_path, ('policy',), hil=True, realtime='priority=0')
+    assert {n.realtime for n in h.graph('policy').nodes} == {'priority=0'}
+    assert any(n.realtime for n in Harness(None, tmp_path, ('policy',), hil=True)
+               .graph('policy').nodes), "the graph file's own settings by default"
+    assert stairs_main(['--hil', '--controllers', 'policy', '--realtime', 'priority=x',
+                        '--out', str(tmp_path / 'out')]) == 2
