@@ -30,7 +30,9 @@ import logging
 import math
 import os
 import pathlib
+import shutil
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -143,14 +145,24 @@ class Harness:
                       record=self.out / 'recordings' / run if self.record else None)
         if self.hil:
             # The robot graph as an operator runs it: the wall clock, the policy waiting
-            # in standby for ~/enable, a failed driver configure repeated.
-            nodes = {'hil_sim': {'scene': scene, **seed_physics(seed)},
+            # in standby for ~/enable, a failed driver configure repeated. Each run has
+            # wires of its own: with the graph file's shared links a driver could open the
+            # previous run's link before the new hil_sim replaced it.
+            wires = pathlib.Path(tempfile.mkdtemp(prefix='stairs_hil_'))
+            nodes = {'hil_sim': {'scene': scene, **seed_physics(seed),
+                                 'dxl_link': str(wires / 'dxl'),
+                                 'imu_link': str(wires / 'ebimu')},
+                     'driver_node': {'port': str(wires / 'dxl')},
+                     'imu_node': {'port': str(wires / 'ebimu')},
                      'policy_node': {'model_path': str(self.model)}}
-            return run_graph_profile(self.graph(controller), profile, node_overrides=nodes,
-                                     enable='policy_node/enable', enable_at_start=True,
-                                     reconfigure='driver_node', rearm='driver_node/torque',
-                                     settle_s=HIL_STAND_UP_S,
-                                     **common)
+            try:
+                return run_graph_profile(self.graph(controller), profile,
+                                         node_overrides=nodes, enable='policy_node/enable',
+                                         enable_at_start=True, reconfigure='driver_node',
+                                         rearm='driver_node/torque', settle_s=HIL_STAND_UP_S,
+                                         **common)
+            finally:
+                shutil.rmtree(wires, ignore_errors=True)
         nodes = {'sim_bridge': {'scene': scene, 'mode': 'lockstep', **seed_physics(seed)}}
         if controller == 'policy':
             # In lockstep the bridge waits for the policy, so no start-up stall can starve
