@@ -156,24 +156,24 @@ class ScenarioNode(Node):
 
     def _try_rearm(self) -> None:
         """Turn a tripped node's torque on again, as an operator would (``rearm``)."""
-        if not self._rearm_due or self._rearm_pending or not self._rearm.service_is_ready():
-            return
-        if self.rearmed >= RECONFIGURE_TRIES:
+        client = self._rearm
+        if client is None or not self._rearm_due or self._rearm_pending \
+                or not client.service_is_ready() or self.rearmed >= RECONFIGURE_TRIES:
             return
         self.rearmed += 1
         LOG.info('%s: torque on again after a trip before the profile (%d of %d)',
-                 self._rearm.srv_name, self.rearmed, RECONFIGURE_TRIES)
+                 client.srv_name, self.rearmed, RECONFIGURE_TRIES)
         self._rearm_pending = True
-        future = self._rearm.call_async(SetBool.Request(data=True))
-        future.add_done_callback(self._rearm_answered)
+        future = client.call_async(SetBool.Request(data=True))
+        future.add_done_callback(lambda f: self._rearm_answered(client.srv_name, f))
 
-    def _rearm_answered(self, future: Any) -> None:
+    def _rearm_answered(self, service: str, future: Any) -> None:
         self._rearm_pending = False
         result = future.result()
         if result is not None and result.success:
             self._rearm_due = False
         elif result is not None:
-            LOG.info('%s refused: %s', self._rearm.srv_name, result.message)
+            LOG.info('%s refused: %s', service, result.message)
 
     def _configure_again(self, why: str) -> None:
         """Repeat a failed configure, then activate, as an operator would."""
