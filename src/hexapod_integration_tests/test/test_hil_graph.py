@@ -178,15 +178,18 @@ def hil_graph(tmp_path: pathlib.Path, driver_required: bool = True) -> Iterator[
                              # The servos' Bus Watchdog at 500 ms: without real-time
                              # scheduling a driver cycle on this shared host once stalled
                              # 225 ms (hil_sim's wire side saw the gap; CI, 2026-12-16).
-                             # The driver's stale window as the policy's (10 periods): at
-                             # the robot's 3, a policy step 66 ms late behind a busy core
-                             # sent the driver safe mid-walk (CI, 2026-12-17).
+                             # Stale windows and the error window at 25 periods (0.5 s),
+                             # as the frozen-process test's: at the robot's 3 periods a
+                             # policy step 66 ms late behind a busy core sent the driver
+                             # safe mid-walk, and hil_sim itself stalls once at the
+                             # stand-up (imu/data 213 ms stale; src/hexapod_hil/README.md,
+                             # known issues; CI, 2026-12-17).
                              'driver_node': {'port': dxl,
                                              'latency_timer_ms': EMULATED_LATENCY_TIMER_MS,
-                                             'bus_error_window': 10, 'bus_watchdog_ms': 500,
-                                             'command_timeout_periods': 10},
+                                             'bus_error_window': 25, 'bus_watchdog_ms': 500,
+                                             'command_timeout_periods': 25},
                              'imu_node': {'port': imu},
-                             'policy_node': {'stale_periods': 10.0}})
+                             'policy_node': {'stale_periods': 25.0}})
     rclpy.init()
     probe = HilProbe(namespace)
     try:
