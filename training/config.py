@@ -188,7 +188,8 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: (v6h raised ``base_angular_velocity`` to -1.0 here: 11 % calmer on flat ground, but 2
 #: randomised robots fell in the sweep and it tracked worse; v6j's -0.3 recovered every
 #: push but stalled on both stair courses and fell 4 times in 20 on rough ground;
-#: training/README.md.)
+#: v6h's -1.0 with seed 2 (v6l) fell nowhere on flat or rough ground but stalled on 17 of
+#: 20 descents; training/README.md.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
 
