@@ -42,7 +42,7 @@ from hexapod_imu import motion as motion_mod
 from hexapod_imu.emulator import EbimuEmulator
 from hexapod_sim_bridge.sensors import SensorConfig
 from hexapod_sim_bridge.sim_core import (GroundTruth, PhysicsConfig, SimConfig, SimCore,
-                                         load_scene)
+                                         checked_push, load_scene)
 
 LOG = logging.getLogger('hexapod_hil')
 
@@ -217,12 +217,7 @@ class HilSim:
     def push(self, delta_v: Sequence[float]) -> None:
         """Kick the torso by ``delta_v`` (m/s, world frame) at the next physics step, as
         the sim bridge's ``sim/push`` does (the physics thread owns the MuJoCo data)."""
-        try:
-            kick = np.asarray(delta_v, dtype=np.float64)
-        except (TypeError, ValueError):
-            kick = np.full(1, np.nan)
-        if kick.shape != (3,) or not np.isfinite(kick).all():
-            raise ValueError(f'push must be 3 finite numbers (m/s), got {delta_v!r}')
+        kick = checked_push(delta_v)
         with self._push_lock:
             self._push = self._push + kick
 

@@ -167,6 +167,17 @@ class GroundTruth:
     angular_velocity_body: np.ndarray
 
 
+def checked_push(delta_v) -> np.ndarray:
+    """``delta_v`` as 3 finite floats (m/s), else :class:`ValueError` naming the push."""
+    try:
+        kick = np.asarray(delta_v, dtype=np.float64)
+    except (TypeError, ValueError):
+        kick = np.full(1, np.nan)
+    if kick.shape != (3,) or not np.isfinite(kick).all():
+        raise ValueError(f'push must be 3 finite numbers (m/s), got {delta_v!r}')
+    return kick
+
+
 def load_scene(scene: str, rough_height: float = 0.03, seed: int = 0) -> mujoco.MjModel:
     """Load a named scene through hexapod_description, or an MJCF file by path."""
     if scene in hexmodel.SCENES:
@@ -245,9 +256,7 @@ class SimCore:
 
     def apply_push(self, delta_v: np.ndarray) -> None:
         """Kick the torso: add ``delta_v`` (m/s, world frame, 3) to its linear velocity."""
-        delta_v = np.asarray(delta_v, dtype=np.float64)
-        if delta_v.shape != (3,) or not np.isfinite(delta_v).all():
-            raise ValueError(f'push must be 3 finite numbers (m/s), got {delta_v!r}')
+        delta_v = checked_push(delta_v)
         v = self.ids.root_dof_adr
         self.data.qvel[v:v + 3] += delta_v
 
