@@ -187,7 +187,11 @@ def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
             if reason is not None:
                 raise RuntimeError(f'{course} {controller} seed {seed}: {reason}')
             metrics = run_metrics(rec, course)
-            runs.append({'seed': seed, **metrics})
+            # The seed's robot beside its result, so failures can be set against friction,
+            # mass and motor strength without redrawing them.
+            physics = {k.removeprefix('physics.'): round(v, 4)
+                       for k, v in seed_physics(seed).items()}
+            runs.append({'seed': seed, 'physics': physics, **metrics})
             LOG.info('%s %-8s seed %2d: success %s, torso osc %.4f rad/s, %.3f m/s',
                      course, controller, seed, metrics['success'], metrics['torso_osc'],
                      metrics['mean_forward_speed'])

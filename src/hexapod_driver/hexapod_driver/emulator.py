@@ -39,6 +39,8 @@ import time
 import tty
 from typing import Callable, Iterable, Mapping, Sequence, TypedDict, Unpack
 
+from hexapod_description.gaps import GapMeter
+
 from . import protocol as p
 from .units import BUILTIN_MODELS, ServoModel, get_model
 
@@ -46,6 +48,8 @@ LOG = logging.getLogger('dxl_emulator')
 MEMORY_SIZE = 256  #: bytes of control table emulated (the items we use end at 147)
 #: Incomplete bytes older than this are discarded, like a servo's packet timeout.
 RX_STALE_S = 0.05
+#: A gap of the serving loop (it wakes every 5 ms at most) longer than this is a stall.
+LOOP_STALL_S = 0.02
 #: The latency timer (ms) a bus should assume when it talks to this emulator. Its replies
 #: come from a Python thread, as late as the host schedules it: 2-core CI VMs stall ~23 ms
 #: about once a second, beyond the 18 ms reply timeout of an 8 ms timer. 16 ms gives
@@ -269,7 +273,6 @@ class EmulatorStats:
     replies_corrupted: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
-    max_loop_gap_s: float = 0.0  #: longest time the serving loop did not run
 
 
 class BusCycleMeter:
@@ -364,6 +367,8 @@ class DxlEmulator:
         self.path_file = pathlib.Path(path_file) if path_file else None
         self._clock = clock
         self.cycle_meter = BusCycleMeter()
+        #: the serving loop's gaps (it wakes every 5 ms at most): an answer held up
+        self.loop_gaps = GapMeter(LOOP_STALL_S)
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -472,7 +477,7 @@ class DxlEmulator:
             except (OSError, ValueError):
                 break  # closed under us
             now = self._clock()
-            self.stats.max_loop_gap_s = max(self.stats.max_loop_gap_s, now - last_tick)
+            self.loop_gaps.tick(now)
             if ready:
                 try:
                     chunk = os.read(self._master, 4096)

@@ -34,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
+from hexapod_description.gaps import GapMeter
 from hexapod_driver.emulator import FaultConfig
 from hexapod_driver.joint_map import JointMap
 from hexapod_driver.units import ServoModel as UnitsModel
@@ -90,6 +91,7 @@ class HilConfig:
     sensor_seed: int = 0
     physics: PhysicsConfig = dataclasses.field(default_factory=PhysicsConfig)
     max_lag_s: float = 0.1
+    stall_s: float = 0.02  #: a loop gap or a physics step longer than this is a stall
 
 
 @dataclasses.dataclass
@@ -134,6 +136,10 @@ class HilSim:
         self.imu = EbimuEmulator(self.motion, config.imu_axis_remap, seed=config.sensor_seed,
                                  link=config.imu_link, history_length=0)
         self.stats = HilStats()
+        #: where real time was lost: the physics loop's gaps and its slow steps (the
+        #: emulators' serving loops keep their own, ``bus.loop_gaps``, ``imu.loop_gaps``)
+        self.loop_gaps = GapMeter(config.stall_s)
+        self.slow_steps = GapMeter(config.stall_s)
         self._truth = self.core.ground_truth()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -167,8 +173,10 @@ class HilSim:
     # --- the loop -----------------------------------------------------------------------
     def _run(self) -> None:
         due = time.monotonic()
+        self.loop_gaps.restart()
         while not self._stop.is_set():
             now = time.monotonic()
+            self.loop_gaps.tick(now)
             if now < due:
                 self._stop.wait(due - now)
                 continue
@@ -178,6 +186,7 @@ class HilSim:
                 self.stats.resyncs += 1
                 due = now
             self.step()
+            self.slow_steps.observe(end := time.monotonic(), end - now)
             due += self.timestep
 
     def _sync(self) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import pathlib
 import sys
+import time
 from typing import Any, Sequence
 
 import numpy as np
@@ -156,6 +157,22 @@ class HilSimNode(Node):
         self._pub_odom.publish(odometry_msg(self.sim.ground_truth(),
                                             self.get_clock().now().to_msg(), *self.frames))
 
+    def _report_stalls(self) -> dict[str, Any]:
+        """Log each stall since the last report (wall-clock time, so it lines up with the
+        other nodes' logs) and return the counters for diagnostics."""
+        sim = self.sim
+        meters = {'physics_loop': sim.loop_gaps, 'physics_step': sim.slow_steps,
+                  'bus_loop': sim.bus.loop_gaps, 'imu_line': sim.imu.late_lines}
+        offset = time.time() - time.monotonic()
+        for name, meter in meters.items():
+            for gap in meter.unread():
+                self.get_logger().warning(
+                    f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
+                    f'{gap.start + offset:.3f} s')
+        return {f'{name}_{key}': value for name, meter in meters.items()
+                for key, value in (('stalls', meter.count),
+                                   ('max_ms', round(meter.max_s * 1e3, 2)))}
+
     def _publish_diagnostics(self) -> None:
         sim, now = self.sim, self.get_clock().now().nanoseconds * 1e-9
         sim_t = sim.sim_time
@@ -186,6 +203,7 @@ class HilSimNode(Node):
             **{f'bus_{k}': v for k, v in sim.bus.bus_cycles().items()},
             'torso_height_m': round(float(sim.ground_truth().position[2]), 4),
             'pushes': self.pushes, 'rejected_pushes': self.rejected_pushes,
+            **self._report_stalls(),
         }
         self._diagnostics.publish([self._diagnostics.status(
             'simulation', level, message, values, self._hardware)])

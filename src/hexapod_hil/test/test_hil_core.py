@@ -9,6 +9,7 @@ how fast the machine is.
 from __future__ import annotations
 
 import pathlib
+import time
 
 import numpy as np
 import pytest
@@ -125,3 +126,24 @@ def test_a_missing_servo_is_reported_by_the_fault_switch(sim):
     faults = sim.set_missing_ids([7])
     assert faults.missing_ids == frozenset({7})
     assert sim.set_missing_ids([]).missing_ids == frozenset()
+
+
+def test_a_physics_step_held_up_is_recorded_as_a_stall_with_its_length(tmp_path):
+    """The bus lock held for 200 ms (as a slow reply would) holds the physics step that
+    needs it: the step and the loop gap show most of them (the step began waiting within
+    the physics period of the lock's taking, unless the host held the thread longer)."""
+    sim = HilSim(HilConfig(dxl_link=tmp_path / 'dxl', imu_link=tmp_path / 'ebimu'))
+    sim.start()
+    try:
+        while sim.stats.steps < 10:
+            time.sleep(0.01)
+        with sim.bus._lock:
+            time.sleep(0.2)
+        steps = sim.stats.steps
+        while sim.stats.steps < steps + 10:
+            time.sleep(0.01)
+    finally:
+        sim.stop()
+    assert max(g.length for g in sim.slow_steps.recent()) >= 0.1
+    assert sim.loop_gaps.max_s >= 0.1
+    assert sim.slow_steps.count >= 1

@@ -32,6 +32,7 @@ import time
 import tty
 from typing import Callable
 
+from hexapod_description.gaps import GapMeter
 from hexapod_imu import motion as motion_mod
 from hexapod_imu import protocol
 from hexapod_imu.parser import DEG_TO_RAD, STANDARD_GRAVITY, AxisRemap, DropReason
@@ -151,6 +152,8 @@ class EbimuEmulator:
         self.injected: collections.Counter[DropReason] = collections.Counter()
         self.lines_sent = 0
         self.bytes_lost = 0
+        #: how late each line went out against its schedule, when over 20 ms
+        self.late_lines = GapMeter(0.02)
         self.plugged = False
         self._clock = clock
         self._rng = random.Random(seed)
@@ -290,6 +293,7 @@ class EbimuEmulator:
                 self._read_commands(self._master)
             now = self._clock()
             if now >= next_tick:
+                self.late_lines.observe(now, now - next_tick)
                 self._tick(now)
                 period = self.period_ms / 1000.0
                 next_tick += period
