@@ -30,7 +30,7 @@ import logging
 import pathlib
 import threading
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -229,6 +229,36 @@ class HilSim:
         kick = checked_push(delta_v)
         with self._push_lock:
             self._push = self._push + kick
+
+    def stall_meters(self) -> dict[str, GapMeter]:
+        """Where real time was lost, by thread (the README's "Stalls")."""
+        return {'physics_loop': self.loop_gaps, 'physics_step': self.slow_steps,
+                'bus_loop': self.bus.loop_gaps, 'imu_line': self.imu.late_lines}
+
+    def status(self) -> dict[str, Any]:
+        """What the diagnostics report, read at once: counters, the servos' control
+        table, the bus's cycle as the wire sees it, the stalls (and those not yet
+        reported, as (name, Gap) pairs) and the torso height."""
+        servos = self.servo_states()
+        ids = np.array(self.servos.ids)
+        meters = self.stall_meters()
+        return {
+            'sim_time_s': self.sim_time, 'physics_steps': self.stats.steps,
+            'resyncs': self.stats.resyncs, 'max_lag_s': self.stats.max_lag_s,
+            'torque_enabled_ids': ids[servos['torque_enable'] == 1].tolist(),
+            'goal_current_max_abs': int(np.abs(servos['goal_current']).max()),
+            'watchdog_expired_ids': ids[servos['bus_watchdog'] == -1].tolist(),
+            #: torque on and a goal current: what still drives a motor
+            'energised_ids': ids[(servos['torque_enable'] == 1)
+                                 & (servos['goal_current'] != 0)].tolist(),
+            'missing_ids': sorted(self.bus.faults.missing_ids),
+            'imu_plugged': self.imu.plugged, 'imu_lines_sent': self.imu.lines_sent,
+            'bus_replies_sent': self.bus.stats.replies_sent,
+            'bus_cycles': self.bus.bus_cycles(),
+            'torso_height_m': float(self._truth.position[2]),
+            'stalls': {name: (m.count, m.max_s) for name, m in meters.items()},
+            'new_stalls': [(name, gap) for name, m in meters.items() for gap in m.unread()],
+        }
 
     def set_missing_ids(self, ids: Sequence[int]) -> FaultConfig:
         """Servos that stop answering (and obeying), as a cut cable after them would."""

@@ -22,7 +22,6 @@ import sys
 import time
 from typing import Any, Sequence
 
-import numpy as np
 from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -36,7 +35,8 @@ from hexapod_driver.emulator import parse_ids
 from hexapod_driver.joint_map import JointMapError, load_joint_map
 from hexapod_driver.protocol import BAUD_RATE_VALUES
 from hexapod_driver.units import UnitsError, get_model
-from hexapod_hil.hil_core import HilConfig, HilError, HilSim
+from hexapod_hil.hil_core import HilConfig, HilError
+from hexapod_hil.hil_process import HilProcess
 from hexapod_sim_bridge.sim_bridge_node import PHYSICS_PARAMETERS, odometry_msg, \
     physics_config
 from hexapod_sim_bridge.sim_core import ModelLoadError
@@ -100,7 +100,7 @@ class HilSimNode(Node):
         try:
             units = get_model(p['servo_model'])
             joints = load_joint_map(p['joint_map_file']) if p['joint_map_file'] else None
-            self.sim = HilSim(HilConfig(
+            self.sim = HilProcess(HilConfig(
                 dxl_link=pathlib.Path(p['dxl_link']), imu_link=pathlib.Path(p['imu_link']),
                 scene=p['scene'], rough_height=p['rough_height'],
                 terrain_seed=p['terrain_seed'], baud_rate=p['baud_rate'],
@@ -120,9 +120,8 @@ class HilSimNode(Node):
         self._hardware = hardware_id(KIND_MUJOCO, p['scene'])
         self._last = (self.sim.sim_time, self.get_clock().now().nanoseconds * 1e-9)
         self._params = p
-        # The links appear only once the node spins: start-up ends in a full collection
-        # and gc.freeze() (ros_spin), which holds every thread for a few hundred ms; a
-        # driver that pinged the servos then would find them silent.
+        # The links appear only once the node spins, after its own start-up (ros_spin's
+        # full collection and gc.freeze()); the simulator's process settled its own.
         self._starter = self.create_timer(0.0, self._start)
         self.create_timer(1.0 / p['odom_rate'], self._publish_odom)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
@@ -157,53 +156,51 @@ class HilSimNode(Node):
         self._pub_odom.publish(odometry_msg(self.sim.ground_truth(),
                                             self.get_clock().now().to_msg(), *self.frames))
 
-    def _report_stalls(self) -> dict[str, Any]:
+    def _report_stalls(self, status: dict[str, Any]) -> dict[str, Any]:
         """Log each stall since the last report (wall-clock time, so it lines up with the
         other nodes' logs) and return the counters for diagnostics."""
-        sim = self.sim
-        meters = {'physics_loop': sim.loop_gaps, 'physics_step': sim.slow_steps,
-                  'bus_loop': sim.bus.loop_gaps, 'imu_line': sim.imu.late_lines}
         offset = time.time() - time.monotonic()
-        for name, meter in meters.items():
-            for gap in meter.unread():
-                self.get_logger().warning(
-                    f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
-                    f'{gap.start + offset:.3f} s')
-        return {f'{name}_{key}': value for name, meter in meters.items()
-                for key, value in (('stalls', meter.count),
-                                   ('max_ms', round(meter.max_s * 1e3, 2)))}
+        for name, gap in status['new_stalls']:
+            self.get_logger().warning(
+                f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
+                f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s)')
+        return {f'{name}_{key}': value for name, (count, longest) in status['stalls'].items()
+                for key, value in (('stalls', count), ('max_ms', round(longest * 1e3, 2)))}
 
     def _publish_diagnostics(self) -> None:
-        sim, now = self.sim, self.get_clock().now().nanoseconds * 1e-9
-        sim_t = sim.sim_time
+        now = self.get_clock().now().nanoseconds * 1e-9
+        try:
+            st = self.sim.status()
+        except HilError as err:
+            self._diagnostics.publish([self._diagnostics.status(
+                'simulation', Level.ERROR, f'simulator lost: {err}', {}, self._hardware)])
+            return
+        sim_t = st['sim_time_s']
         rtf = (sim_t - self._last[0]) / max(now - self._last[1], 1e-9)
         self._last = (sim_t, now)
-        servos = sim.servo_states()
-        ids = np.array(sim.servos.ids)
-        on = ids[servos['torque_enable'] == 1]
-        expired = ids[servos['bus_watchdog'] == -1]
-        #: torque on and a goal current: what still drives a motor
-        energised = ids[(servos['torque_enable'] == 1) & (servos['goal_current'] != 0)]
-        faults = sim.bus.faults
         level, message = Level.OK, 'running'
-        if faults.missing_ids or not sim.imu.plugged:
+        if st['missing_ids'] or not st['imu_plugged']:
             level, message = Level.WARN, 'faults injected'
+
+        def ids(key: str) -> str:
+            return ','.join(str(i) for i in st[key])
+
         values = {
-            'sim_time_s': round(sim_t, 3), 'physics_steps': sim.stats.steps,
-            'real_time_factor': round(rtf, 3), 'resyncs': sim.stats.resyncs,
-            'max_lag_ms': round(sim.stats.max_lag_s * 1e3, 2),
-            'torque_enabled': int(on.size),
-            'torque_enabled_ids': ','.join(str(i) for i in on),
-            'goal_current_max_abs': int(np.abs(servos['goal_current']).max()),
-            'watchdog_expired_ids': ','.join(str(i) for i in expired),
-            'energised_ids': ','.join(str(i) for i in energised),
-            'missing_ids': ','.join(str(i) for i in sorted(faults.missing_ids)),
-            'imu_plugged': sim.imu.plugged, 'imu_lines_sent': sim.imu.lines_sent,
-            'bus_replies_sent': sim.bus.stats.replies_sent,
-            **{f'bus_{k}': v for k, v in sim.bus.bus_cycles().items()},
-            'torso_height_m': round(float(sim.ground_truth().position[2]), 4),
+            'sim_time_s': round(sim_t, 3), 'physics_steps': st['physics_steps'],
+            'real_time_factor': round(rtf, 3), 'resyncs': st['resyncs'],
+            'max_lag_ms': round(st['max_lag_s'] * 1e3, 2),
+            'torque_enabled': len(st['torque_enabled_ids']),
+            'torque_enabled_ids': ids('torque_enabled_ids'),
+            'goal_current_max_abs': st['goal_current_max_abs'],
+            'watchdog_expired_ids': ids('watchdog_expired_ids'),
+            'energised_ids': ids('energised_ids'), 'missing_ids': ids('missing_ids'),
+            'imu_plugged': st['imu_plugged'], 'imu_lines_sent': st['imu_lines_sent'],
+            'bus_replies_sent': st['bus_replies_sent'],
+            **{f'bus_{k}': v for k, v in st['bus_cycles'].items()},
+            'torso_height_m': round(st['torso_height_m'], 4),
             'pushes': self.pushes, 'rejected_pushes': self.rejected_pushes,
-            **self._report_stalls(),
+            'core_pid': self.sim.pid or 0,
+            **self._report_stalls(st),
         }
         self._diagnostics.publish([self._diagnostics.status(
             'simulation', level, message, values, self._hardware)])
@@ -215,9 +212,6 @@ class HilSimNode(Node):
 
 def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run hexapod_hil hil_sim [--ros-args ...]``; ``--help`` exits without ROS."""
-    # The emulators answer from Python threads: a shorter GIL switch interval than the
-    # default 5 ms keeps a reply from waiting behind the physics thread.
-    sys.setswitchinterval(0.0005)
     return run_node(PARAMETERS, HilSimNode, args)
 
 
