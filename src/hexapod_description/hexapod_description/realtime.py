@@ -113,8 +113,10 @@ def from_environment(environ: dict[str, str] | None = None) -> RealtimeSettings:
     return RealtimeSettings.parse((os.environ if environ is None else environ).get(ENV_VAR, ''))
 
 
-def apply_scheduling(settings: RealtimeSettings) -> list[str]:
-    """Affinity, SCHED_FIFO and locked memory for this process; one line per outcome."""
+def prepare(settings: RealtimeSettings) -> list[str]:
+    """Affinity and locked memory for this process, first thing (before the DDS threads
+    and the node's buffers exist); one line per outcome. The priority comes after the
+    start-up (:func:`raise_priority`)."""
     notes = []
     if settings.cpus:
         try:
@@ -122,13 +124,6 @@ def apply_scheduling(settings: RealtimeSettings) -> list[str]:
             notes.append(f'CPU affinity {list(settings.cpus)}')
         except OSError as exc:
             notes.append(f'CPU affinity {list(settings.cpus)} refused: {exc.strerror}')
-    if settings.priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.priority))
-            notes.append(f'SCHED_FIFO priority {settings.priority}')
-        except OSError as exc:
-            notes.append(f'SCHED_FIFO priority {settings.priority} refused: {exc.strerror} '
-                         f'(needs CAP_SYS_NICE or LimitRTPRIO)')
     if settings.lock_memory:
         libc = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
@@ -137,6 +132,47 @@ def apply_scheduling(settings: RealtimeSettings) -> list[str]:
             notes.append(f'memory lock refused: {os.strerror(ctypes.get_errno())} '
                          f'(needs CAP_IPC_LOCK or LimitMEMLOCK)')
     return notes
+
+
+def raise_priority(settings: RealtimeSettings) -> list[str]:
+    """SCHED_FIFO for every thread of this process (the DDS threads too); threads made
+    later inherit it from the thread that makes them.
+
+    Called once the node is built, not before: start-up work (imports, loading an ONNX
+    session, the full collection of :func:`settle_gc`) at a real-time priority kept both
+    cores of the 2-core VM busy for 430 ms, and the kernel's normal-priority worker that
+    moves pty (and USB-serial) data waited that long: the emulated bus fell silent for the
+    driver (``perf sched``, 2026-12-17, hexapod_hil's README).
+    """
+    if not settings.priority:
+        return []
+    param = os.sched_param(settings.priority)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, param)
+    except OSError as exc:
+        return [f'SCHED_FIFO priority {settings.priority} refused: {exc.strerror} '
+                f'(needs CAP_SYS_NICE or LimitRTPRIO)']
+    threads = 0
+    for tid in _thread_ids():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            threads += 1
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return [f'SCHED_FIFO priority {settings.priority} ({threads} threads)']
+
+
+def _thread_ids() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError:
+        return []
+
+
+def apply_scheduling(settings: RealtimeSettings) -> list[str]:
+    """:func:`prepare` and :func:`raise_priority` at once (a process with no start-up to
+    keep out of the real-time priority)."""
+    return prepare(settings) + raise_priority(settings)
 
 
 def settle_gc(settings: RealtimeSettings) -> list[str]:

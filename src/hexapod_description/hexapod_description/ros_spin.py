@@ -72,9 +72,10 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
         settings = realtime.from_environment()  # a typo in the robot's settings stops here
     except realtime.RealtimeError as exc:
         raise SystemExit(f'{realtime.ENV_VAR}: {exc}') from exc
-    # Before rclpy.init: the DDS threads it starts inherit the scheduling (Linux applies
-    # it per thread), so a sample is not held up in a normal-priority receive thread.
-    _realtime_notes[:] = realtime.apply_scheduling(settings)
+    # Before rclpy.init: the DDS threads it starts inherit the affinity, and their
+    # buffers are locked. The priority comes once the node is built (spin_until_signal),
+    # for every thread then, so the start-up's work does not starve the kernel's workers.
+    _realtime_notes[:] = realtime.prepare(settings)
     # Fast DDS delivers from its own thread: a peer killed while it held its shared-memory
     # port's mutex froze a synchronous publish() for 1.5 s (bench_peer_kill: 1 of 50
     # kills; asynchronous, longest gap 30 ms). The environment may still choose.
@@ -100,11 +101,14 @@ def spin_until_signal(node: Any, received: list[int],
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    # The node is built: freeze what start-up made, and say what scheduling it got.
+    # The node is built: freeze what start-up made, raise every thread to its real-time
+    # priority, and say what scheduling it got.
     # One call site per severity: rclpy refuses a call site whose severity changes
     # ("Logger severity cannot be changed between calls"), which a graph with some
     # settings granted and some refused would hit.
-    for note in _realtime_notes + realtime.settle_gc(realtime.from_environment()):
+    settings = realtime.from_environment()
+    notes = _realtime_notes + realtime.settle_gc(settings) + realtime.raise_priority(settings)
+    for note in notes:
         if 'refused' in note:
             node.get_logger().warning(f'real-time: {note}')
         else:

@@ -82,3 +82,41 @@ def test_nodes_publish_asynchronously_unless_the_environment_says(preset, expect
     out = subprocess.run([sys.executable, '-c', PUBLICATION_PROBE], env=env, check=True,
                          capture_output=True, text=True, timeout=120).stdout
     assert out.strip().splitlines()[-1] == expected
+
+
+THREADS_CHILD = '''
+import json, os, threading
+from hexapod_description.realtime import RealtimeSettings, prepare, raise_priority
+settings = RealtimeSettings.parse('priority=4')
+prepare(settings)
+started, stop = threading.Event(), threading.Event()
+def wait():
+    started.set()
+    stop.wait()
+before = threading.Thread(target=wait)
+before.start()
+started.wait()
+during = os.sched_getscheduler(before.native_id)
+notes = raise_priority(settings)
+after = threading.Thread(target=stop.wait)
+after.start()
+policies = [os.sched_getscheduler(t.native_id) for t in (before, after)]
+stop.set()
+print(json.dumps({'notes': notes, 'during': during, 'policies': policies,
+                  'main': os.sched_getscheduler(0)}))
+'''
+
+
+def test_the_priority_comes_after_start_up_for_every_thread_made_before_and_after() -> None:
+    """Start-up runs at normal priority (prepare sets none); raise_priority lifts the
+    threads that exist (the DDS threads of rclpy.init) and those made later inherit."""
+    out = subprocess.run([sys.executable, '-c', THREADS_CHILD], capture_output=True,
+                         text=True, timeout=60, check=True).stdout
+    got = json.loads(out)
+    assert got['during'] == os.SCHED_OTHER, 'no real-time priority during start-up'
+    if 'refused' in got['notes'][0]:
+        assert got['policies'] == [os.SCHED_OTHER] * 2 and 'CAP_SYS_NICE' in got['notes'][0]
+    else:
+        assert got['main'] == os.SCHED_FIFO
+        assert got['policies'] == [os.SCHED_FIFO, os.SCHED_FIFO], got['notes']
+        assert '(2 threads)' in got['notes'][0]

@@ -12,9 +12,11 @@ publish that blocks holds up only the node.
 
 :class:`HilProcess` has the part of :class:`~hexapod_hil.hil_core.HilSim`'s interface
 the node uses. The child applies the node's real-time settings (``HEXAPOD_REALTIME``,
-inherited) to itself, freezes its start-up objects out of the garbage collector when
-asked, and stops the simulator (unplugging both wires, so their links go) when told to
-or when the pipe closes: a parent that dies, even by SIGKILL, leaves no simulator behind.
+inherited) to itself, the priority once the simulator is built (as the nodes do, see
+``hexapod_description.realtime.raise_priority``), freezes its start-up objects out of
+the garbage collector when asked, and stops the simulator (unplugging both wires, so
+their links go) when told to or when the pipe closes: a parent that dies, even by
+SIGKILL, leaves no simulator behind.
 No rclpy.
 """
 
@@ -54,13 +56,13 @@ def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> No
     # default 5 ms keeps a reply from waiting behind the physics thread.
     sys.setswitchinterval(0.0005)
     settings = realtime.from_environment()
-    notes = realtime.apply_scheduling(settings)
+    notes = realtime.prepare(settings)
     try:
         sim = HilSim(config)
     except Exception as exc:  # sent to the parent, which refuses to start with it
         conn.send(('error', f'{type(exc).__name__}: {exc}'))
         return
-    notes += realtime.settle_gc(settings)
+    notes += realtime.settle_gc(settings) + realtime.raise_priority(settings)
     conn.send(('ready', notes))
     try:
         while True:
