@@ -164,8 +164,10 @@ class EmulatedServo:
     def reboot(self, now: float, duration: float) -> None:
         self.rebooting_until = now + duration
 
-    def tick(self, now: float, dt: float) -> None:
-        """Advance reboot, bus watchdog and the position-mode follower by ``dt``."""
+    def tick(self, now: float, dt: float) -> float:
+        """Advance reboot, bus watchdog and the position-mode follower by ``dt``; returns
+        the silence (s) that expired the bus watchdog now, else 0."""
+        expired = 0.0
         if self.rebooting_until and now >= self.rebooting_until:
             self.rebooting_until = 0.0
             self._power_on_ram()
@@ -173,10 +175,12 @@ class EmulatedServo:
         watchdog = self.get('bus_watchdog')
         if (self.torque_on and watchdog > 0
                 and now - self.last_instruction > watchdog * 0.020):
+            expired = now - self.last_instruction
             self._set('bus_watchdog', -1)
             self._set('goal_current', 0)
             self._set('goal_position', self.get('present_position'))
         self._update_present(dt)
+        return expired
 
     def _update_present(self, dt: float) -> None:
         mode = self.get('operating_mode')
@@ -369,6 +373,9 @@ class DxlEmulator:
         self.cycle_meter = BusCycleMeter()
         #: the serving loop's gaps (it wakes every 5 ms at most): an answer held up
         self.loop_gaps = GapMeter(LOOP_STALL_S)
+        #: (time, ID, silence s) of each Bus Watchdog expiry, the latest 64
+        self.watchdog_expiries: collections.deque[tuple[float, int, float]] = \
+            collections.deque(maxlen=64)
         self._rng = random.Random(seed)
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -506,8 +513,10 @@ class DxlEmulator:
             with self._lock:
                 dt = now - last_tick
                 last_tick = now
-                for servo in self.servos.values():
-                    servo.tick(now, dt)
+                for dxl_id, servo in self.servos.items():
+                    silence = servo.tick(now, dt)
+                    if silence:
+                        self.watchdog_expiries.append((now, dxl_id, silence))
 
     def _dispatch(self, packet: p.Packet, received: float | None = None) -> None:
         """Answer one instruction; paced replies are timed from ``received``."""

@@ -251,6 +251,10 @@ def test_bus_watchdog_expires_and_is_rearmed(emulator, bus) -> None:
     bus.rearm_watchdog(50)
     bus.write_item(1, 'goal_current', 10)
     assert emulator.read_item(1, 'goal_current') == 10
+    # The emulator says when and after how long a silence each servo's watchdog expired.
+    expiries = {dxl_id: silence for _, dxl_id, silence in emulator.watchdog_expiries}
+    assert set(expiries) == set(IDS)
+    assert all(silence > 0.04 for silence in expiries.values())
 
 
 def test_health_block(emulator, bus) -> None:

@@ -101,6 +101,7 @@ class HilStats:
     steps: int = 0
     resyncs: int = 0  #: times the thread fell more than max_lag_s behind
     max_lag_s: float = 0.0  #: largest lag behind the wall-clock schedule
+    watchdog_expiries: int = 0  #: servos whose Bus Watchdog expired (read by status())
 
 
 class HilSim:
@@ -242,6 +243,10 @@ class HilSim:
         servos = self.servo_states()
         ids = np.array(self.servos.ids)
         meters = self.stall_meters()
+        expiries = []
+        while self.bus.watchdog_expiries:  # the emulator appends, only this reads
+            expiries.append(self.bus.watchdog_expiries.popleft())
+        self.stats.watchdog_expiries += len(expiries)
         return {
             'sim_time_s': self.sim_time, 'physics_steps': self.stats.steps,
             'resyncs': self.stats.resyncs, 'max_lag_s': self.stats.max_lag_s,
@@ -258,6 +263,9 @@ class HilSim:
             'torso_height_m': float(self._truth.position[2]),
             'stalls': {name: (m.count, m.max_s) for name, m in meters.items()},
             'new_stalls': [(name, gap) for name, m in meters.items() for gap in m.unread()],
+            'watchdog_expiries': self.stats.watchdog_expiries,
+            #: (monotonic time, ID, silence s) of the expiries since the last status
+            'new_watchdog_expiries': expiries,
         }
 
     def set_missing_ids(self, ids: Sequence[int]) -> FaultConfig:

@@ -164,6 +164,11 @@ class HilSimNode(Node):
             self.get_logger().warning(
                 f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
                 f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s)')
+        for at, dxl_id, silence in status['new_watchdog_expiries']:
+            self.get_logger().warning(
+                f'bus watchdog of ID {dxl_id} expired: no instruction for '
+                f'{silence * 1e3:.1f} ms, at wall time {at + offset:.3f} s '
+                f'(monotonic {at:.3f} s)')
         return {f'{name}_{key}': value for name, (count, longest) in status['stalls'].items()
                 for key, value in (('stalls', count), ('max_ms', round(longest * 1e3, 2)))}
 
@@ -199,7 +204,7 @@ class HilSimNode(Node):
             **{f'bus_{k}': v for k, v in st['bus_cycles'].items()},
             'torso_height_m': round(st['torso_height_m'], 4),
             'pushes': self.pushes, 'rejected_pushes': self.rejected_pushes,
-            'core_pid': self.sim.pid or 0,
+            'core_pid': self.sim.pid or 0, 'watchdog_expiries': st['watchdog_expiries'],
             **self._report_stalls(st),
         }
         self._diagnostics.publish([self._diagnostics.status(
