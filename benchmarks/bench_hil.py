@@ -22,9 +22,16 @@ on ``config/hil.yaml``, the robot's parameter files, only the two port links cha
   policy stepping on each sample (``loop_trigger: joint_states``): the driver's
   state-to-goal latency, its lateness, the policy's missed deadlines and the loss.
 
+* ``standups``: ``HEXAPOD_BENCH_STANDUPS`` (default 10) separate start-ups of the whole
+  graph, each with its own wires, as ``run_sim --hil``'s operator runs them (limp robot,
+  enable until accepted, 3 s to stand up, 2 s of walking): per run the policy's safety
+  trips, the driver's failed configures, the Bus Watchdog expiries and each hil_sim
+  thread's longest stall, read from the nodes' logs.
+
 Nodes run with the graph's real-time settings where the kernel grants them (root here).
 Nothing is asserted; figures go to out/bench/hil.json. ``HEXAPOD_BENCH_SOAK_S=0`` skips
-the soak.
+the soak, ``HEXAPOD_BENCH_LATENCY_S=0`` the latency walks, ``HEXAPOD_BENCH_STANDUPS=0`` the
+stand-ups and ``HEXAPOD_BENCH_BUS_CYCLE=0`` the bus cycles.
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ import dataclasses
 import logging
 import os
 import pathlib
+import re
+import shutil
 import tempfile
 import time
 import uuid
@@ -270,10 +279,60 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
             probe.close()
 
 
+_STALL = re.compile(r'stall: (\w+) held up ([0-9.]+) ms')
+
+
+def standups(count: int, log_root: pathlib.Path) -> dict:
+    """``count`` start-ups of the graph to a 2 s walk; what tripped and what stalled."""
+    from hexapod_bringup.graph import load_graph
+    from hexapod_bringup.run_sim import HIL_STAND_UP_S, run_graph_profile
+    from hexapod_bringup.scenario import Segment
+
+    runs = []
+    for k in range(count):
+        wires = pathlib.Path(tempfile.mkdtemp(prefix='bench_hil_'))
+        logs = log_root / f'standup_{k}'
+        nodes = {'hil_sim': {'dxl_link': str(wires / 'dxl'), 'imu_link': str(wires / 'ebimu')},
+                 'driver_node': {'port': str(wires / 'dxl')},
+                 'imu_node': {'port': str(wires / 'ebimu')}}
+        _, reason = run_graph_profile(
+            load_graph('hil'), (Segment('walk', 2.0, vx=0.1),), node_overrides=nodes,
+            enable='policy_node/enable', reconfigure='driver_node',
+            rearm='driver_node/torque', settle_s=HIL_STAND_UP_S, log_dir=logs,
+            wall_limit_s=120.0)
+
+        def lines(node: str) -> list[str]:
+            path = logs / f'{node}.log'
+            return path.read_text(errors='replace').splitlines() if path.exists() else []
+
+        stalls: dict[str, float] = {}
+        for match in map(_STALL.search, lines('hil_sim')):
+            if match:
+                stalls[match[1]] = max(stalls.get(match[1], 0.0), float(match[2]))
+        runs.append({
+            'failure': reason,
+            'trips': [line.split(']: ', 1)[-1][:160] for line in lines('policy_node')
+                      if '-> safe' in line],
+            'configure_failures': sum('cannot start the bus' in line
+                                      for line in lines('driver_node')),
+            'watchdog_expiries': sum('bus watchdog of ID' in line for line in lines('hil_sim')),
+            'longest_stall_ms': stalls,
+        })
+        shutil.rmtree(wires, ignore_errors=True)
+        LOG.info('stand-up %d: %s', k, runs[-1])
+    return {'runs': runs, 'count': count,
+            'runs_with_a_trip': sum(bool(r['trips']) for r in runs),
+            'trips': sum(len(r['trips']) for r in runs),
+            'configure_failures': sum(r['configure_failures'] for r in runs),
+            'longest_stall_ms': {name: max(r['longest_stall_ms'].get(name, 0.0) for r in runs)
+                                 for name in ('physics_loop', 'physics_step', 'bus_loop',
+                                              'imu_line')}}
+
+
 def main(out_dir: pathlib.Path) -> dict:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     figures: dict = {'bus_cycle': {}}
-    for baud in BAUDS:
+    for baud in BAUDS if os.environ.get('HEXAPOD_BENCH_BUS_CYCLE', '1') != '0' else ():
         figures['bus_cycle'][f'{baud // 1_000_000}M'] = bus_cycle(baud)
         LOG.info('%d Mbit/s: %s', baud // 1_000_000, figures['bus_cycle'][f'{baud // 1_000_000}M'])
     latency_s = float(os.environ.get('HEXAPOD_BENCH_LATENCY_S', '60'))
@@ -285,6 +344,11 @@ def main(out_dir: pathlib.Path) -> dict:
                 'duration_s', 'steal_share', 'state_to_goal_ms', 'driver', 'policy',
                 'commands', 'policy_transitions')}}
             LOG.info('latency %s: state to goal %s', mode, run['state_to_goal_ms'])
+    count = int(os.environ.get('HEXAPOD_BENCH_STANDUPS', '10'))
+    if count > 0:
+        figures['standups'] = standups(count, out_dir / 'hil_standups')
+        LOG.info('stand-ups: %d of %d with a trip', figures['standups']['runs_with_a_trip'],
+                 count)
     soak_s = float(os.environ.get('HEXAPOD_BENCH_SOAK_S', '600'))
     if soak_s > 0:
         figures['soak'] = soak(soak_s)
