@@ -137,15 +137,18 @@ class HilSimNode(Node):
         sim = getattr(self, 'sim', None)
         if sim is None:
             return ''
-        sim.set_missing_ids(_ids(values['faults.missing_ids']))
-        sim.set_imu_plugged(not values['faults.imu_unplugged'])
+        try:
+            sim.set_missing_ids(_ids(values['faults.missing_ids']))
+            sim.set_imu_plugged(not values['faults.imu_unplugged'])
+        except HilError as err:
+            return f'simulator lost: {err}'
         return ''
 
     def _on_push(self, msg: Vector3) -> None:
         """Evaluation only: kick the torso by a world-frame velocity change (m/s)."""
         try:
             self.sim.push((msg.x, msg.y, msg.z))
-        except ValueError as err:
+        except (ValueError, HilError) as err:
             self.rejected_pushes += 1
             self.get_logger().warning(f'push rejected: {err}')
             return
@@ -153,8 +156,13 @@ class HilSimNode(Node):
         self.get_logger().info(f'push of ({msg.x:.3f}, {msg.y:.3f}, {msg.z:.3f}) m/s')
 
     def _publish_odom(self) -> None:
-        self._pub_odom.publish(odometry_msg(self.sim.ground_truth(),
-                                            self.get_clock().now().to_msg(), *self.frames))
+        try:
+            truth = self.sim.ground_truth()
+        except HilError as err:  # diagnostics say ERROR; the wires are gone with it
+            self.get_logger().error(f'no ground truth: {err}', throttle_duration_sec=5.0)
+            return
+        self._pub_odom.publish(odometry_msg(truth, self.get_clock().now().to_msg(),
+                                            *self.frames))
 
     def _report_stalls(self, status: dict[str, Any]) -> dict[str, Any]:
         """Log each stall since the last report (wall-clock time, so it lines up with the

@@ -90,6 +90,7 @@ class HilProcess:
     """A :class:`HilSim` in a child process (see the module docstring)."""
 
     def __init__(self, config: HilConfig) -> None:
+        self._links = (config.dxl_link, config.imu_link)
         ctx = multiprocessing.get_context('spawn')
         self._conn, child = ctx.Pipe()
         self._lock = threading.Lock()
@@ -119,8 +120,10 @@ class HilProcess:
                                f'(exit code {self._process.exitcode})')
             self._conn.send((method, args))
             if not self._conn.poll(REQUEST_TIMEOUT_S):
+                # Its late answer would be taken for the next request's: end it.
+                self._kill()
                 raise HilError(f'the simulator process did not answer {method!r} within '
-                               f'{REQUEST_TIMEOUT_S} s')
+                               f'{REQUEST_TIMEOUT_S} s; stopped it')
             try:
                 kind, payload = self._conn.recv()
             except EOFError:
@@ -155,6 +158,9 @@ class HilProcess:
         if self._process.is_alive():
             self._kill()
         self._conn.close()
+        for link in self._links:  # a child that was killed left its links to dead ptys
+            if link.is_symlink() and not link.exists():
+                link.unlink(missing_ok=True)
 
     @property
     def sim_time(self) -> float:

@@ -70,6 +70,7 @@ def test_the_child_runs_the_simulator_and_answers_over_the_pipe(links) -> None:
     finally:
         sim.stop()
     assert not sim.alive
+    assert not dxl.is_symlink() and not imu.is_symlink(), 'no link to a dead pty left'
     assert not dxl.exists(), 'stop unplugs the bus'
     sim.stop()  # idempotent
 
@@ -122,3 +123,18 @@ def test_ctrl_c_to_the_process_group_leaves_the_stop_to_the_parent(links) -> Non
         assert sim.alive and dxl.is_symlink()
     finally:
         sim.stop()
+
+
+def test_a_child_that_died_is_a_clear_error_not_a_hang_and_stop_still_works(links) -> None:
+    dxl, imu = links
+    sim = HilProcess(HilConfig(dxl_link=dxl, imu_link=imu))
+    try:
+        sim.start()
+        os.kill(sim.pid, signal.SIGKILL)
+        _wait(lambda: not sim.alive, 'the child to die')
+        with pytest.raises(HilError, match='exited'):
+            sim.ground_truth()
+    finally:
+        sim.stop()
+    assert not sim.alive
+    assert not dxl.is_symlink() and not imu.is_symlink(), 'no link to a dead pty left'
