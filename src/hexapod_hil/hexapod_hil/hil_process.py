@@ -22,6 +22,7 @@ No rclpy.
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import multiprocessing
 import multiprocessing.connection
@@ -40,9 +41,21 @@ LOG = logging.getLogger('hexapod_hil.process')
 START_TIMEOUT_S = 60.0
 #: How long one request may take before the child counts as hung (s).
 REQUEST_TIMEOUT_S = 10.0
+#: The child's process name (at most 15 bytes, the kernel's limit).
+CHILD_NAME = 'hil_sim_core'
+_PR_SET_NAME = 15
 #: The calls a parent may make: everything else is refused by the child.
 METHODS = frozenset({'start', 'stop', 'ground_truth', 'sim_time', 'push', 'set_missing_ids',
                      'set_imu_plugged', 'status'})
+
+
+def _name_process(name: str) -> None:
+    """The kernel's name of this thread and the threads it starts (``ps``, ``perf sched``,
+    ``top``), so the wires' threads are told apart from the node's."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the name stays python3
+        pass
 
 
 def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> None:
@@ -52,6 +65,7 @@ def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> No
     # (after the policy's parting zero and the driver's torque off have crossed them).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _name_process(CHILD_NAME)
     # The emulators answer from Python threads: a shorter GIL switch interval than the
     # default 5 ms keeps a reply from waiting behind the physics thread.
     sys.setswitchinterval(0.0005)

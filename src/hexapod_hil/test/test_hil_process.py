@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from hexapod_hil.hil_core import HilConfig, HilError
-from hexapod_hil.hil_process import HilProcess
+from hexapod_hil.hil_process import CHILD_NAME, HilProcess
 
 #: Generous: a loaded 2-core machine imports MuJoCo in a fresh interpreter slowly.
 WAIT_S = 60.0
@@ -57,6 +57,9 @@ def test_the_child_runs_the_simulator_and_answers_over_the_pipe(links) -> None:
         assert np.all(np.isfinite(truth.position))
         status = sim.status()
         assert status['physics_steps'] > 0
+        comm = pathlib.Path(f'/proc/{sim.pid}/comm')
+        if comm.exists():
+            assert comm.read_text().strip() == CHILD_NAME
         assert set(status['stalls']) == {'physics_loop', 'physics_step', 'bus_loop',
                                          'imu_line'}
         assert status['torque_enabled_ids'] == [], 'the servos start limp'
@@ -89,7 +92,7 @@ def test_a_parent_killed_takes_the_simulator_and_its_wires_with_it(links) -> Non
     script = textwrap.dedent(f'''
         import pathlib, sys, time
         from hexapod_hil.hil_core import HilConfig
-        from hexapod_hil.hil_process import HilProcess
+        from hexapod_hil.hil_process import CHILD_NAME, HilProcess
         sim = HilProcess(HilConfig(dxl_link=pathlib.Path({str(dxl)!r}),
                                    imu_link=pathlib.Path({str(imu)!r})))
         sim.start()
