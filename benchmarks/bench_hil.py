@@ -291,6 +291,7 @@ def standups(count: int, log_root: pathlib.Path) -> dict:
     runs = []
     for k in range(count):
         wires = pathlib.Path(tempfile.mkdtemp(prefix='bench_hil_'))
+        cpu0 = cpu_times()
         logs = log_root / f'standup_{k}'
         nodes = {'hil_sim': {'dxl_link': str(wires / 'dxl'), 'imu_link': str(wires / 'ebimu')},
                  'driver_node': {'port': str(wires / 'dxl')},
@@ -310,7 +311,7 @@ def standups(count: int, log_root: pathlib.Path) -> dict:
             if match:
                 stalls[match[1]] = max(stalls.get(match[1], 0.0), float(match[2]))
         runs.append({
-            'failure': reason,
+            'failure': reason, 'steal_share': steal_share(cpu0),
             'trips': [line.split(']: ', 1)[-1][:160] for line in lines('policy_node')
                       if '-> safe' in line],
             'configure_failures': sum('cannot start the bus' in line
@@ -321,6 +322,7 @@ def standups(count: int, log_root: pathlib.Path) -> dict:
         shutil.rmtree(wires, ignore_errors=True)
         LOG.info('stand-up %d: %s', k, runs[-1])
     return {'runs': runs, 'count': count,
+            'steal_share_max': max((r['steal_share'] for r in runs), default=0.0),
             'runs_with_a_trip': sum(bool(r['trips']) for r in runs),
             'trips': sum(len(r['trips']) for r in runs),
             'configure_failures': sum(r['configure_failures'] for r in runs),
