@@ -189,7 +189,9 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: randomised robots fell in the sweep and it tracked worse; v6j's -0.3 recovered every
 #: push but stalled on both stair courses and fell 4 times in 20 on rough ground;
 #: v6h's -1.0 with seed 2 (v6l) fell nowhere on flat or rough ground but stalled on 17 of
-#: 20 descents; training/README.md.)
+#: 20 descents; v6m put -0.3 into stage 2 itself, with 20 % small commands: it descended
+#: 2 of 20: the rate penalty seems to keep the robot from pitching down a step;
+#: training/README.md.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
 
