@@ -83,6 +83,7 @@ class _Probe:
         self.latest: dict[str, tuple[str, dict[str, str]]] = {}
         self.history: dict[str, list[tuple[float, dict[str, str]]]] = {}
         self.transitions: list[str] = []
+        self.transition_times: list[float] = []  #: monotonic time of each transition
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
         self.cmd = self.node.create_publisher(
             Twist, 'cmd_vel', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -101,6 +102,7 @@ class _Probe:
                 state = s.message.split(':')[0]
                 if not self.transitions or self.transitions[-1].split(':')[0] != state:
                     self.transitions.append(s.message[:160])
+                    self.transition_times.append(now)
             self.latest[name] = (s.message, values)
             self.history.setdefault(name, []).append((now, values))
 
@@ -223,8 +225,15 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
             probe.spin_for(3.0)  # the stand-up
             twist = probe.twist()
             twist.linear.x, twist.angular.z = 0.1, 0.3
-            pids = runner.pids()
-            rss: dict[str, dict[str, int | None]] = {n: {} for n in names}
+            pids = dict(runner.pids())
+            # hil_sim's wires live in its child process (hexapod_hil.hil_process): its
+            # memory is the simulator's, the node's process holds only the ROS side.
+            core = probe.value('hil_sim: simulation', 'core_pid')
+            tracked = list(names)
+            if core.isdigit() and int(core) > 0:
+                pids['hil_sim_core'] = int(core)
+                tracked.append('hil_sim_core')
+            rss: dict[str, dict[str, int | None]] = {n: {} for n in tracked}
             start = time.monotonic()
             cpu0 = cpu_times()
             probe.history.clear()
@@ -234,13 +243,13 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                     probe.cmd.publish(twist)
                     next_cmd = now + 0.1
                 if now >= next_rss:
-                    for n in names:
+                    for n in tracked:
                         rss[n].setdefault('after_60s_kb', _rss_kb(pids[n]))
                     next_rss = float('inf')
                 probe.executor.spin_once(timeout_sec=0.02)
                 if runner.poll() is not None:
                     raise RuntimeError(f'graph stopped: {runner.poll()}')
-            for n in names:
+            for n in tracked:
                 rss[n]['end_kb'] = _rss_kb(pids[n])
                 a, b = rss[n].get('after_60s_kb'), rss[n]['end_kb']
                 rss[n]['growth_kb'] = (b - a) if a is not None and b is not None else None
@@ -273,6 +282,8 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                                                 'torso_height_m')},
                 'rss': rss,
                 'policy_transitions': probe.transitions,
+                #: seconds from the soak's start (negative: during the stand-up)
+                'policy_transition_s': [round(t - start, 1) for t in probe.transition_times],
             }
         finally:
             runner.stop()
