@@ -169,12 +169,6 @@ def _thread_ids() -> list[int]:
         return []
 
 
-def apply_scheduling(settings: RealtimeSettings) -> list[str]:
-    """:func:`prepare` and :func:`raise_priority` at once (a process with no start-up to
-    keep out of the real-time priority)."""
-    return prepare(settings) + raise_priority(settings)
-
-
 def settle_gc(settings: RealtimeSettings) -> list[str]:
     """After start-up: collect once and freeze the survivors (when asked)."""
     if not settings.freeze_gc:

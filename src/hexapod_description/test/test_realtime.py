@@ -36,9 +36,9 @@ def test_bad_text_is_refused_naming_the_problem(text: str, message: str) -> None
 
 CHILD = '''
 import gc, json, os
-from hexapod_description.realtime import RealtimeSettings, apply_scheduling, settle_gc
+from hexapod_description.realtime import RealtimeSettings, prepare, raise_priority, settle_gc
 settings = RealtimeSettings.parse(os.environ['TEXT'])
-notes = apply_scheduling(settings) + settle_gc(settings)
+notes = prepare(settings) + settle_gc(settings) + raise_priority(settings)
 print(json.dumps({'notes': notes, 'policy': os.sched_getscheduler(0),
                   'priority': os.sched_getparam(0).sched_priority,
                   'cpus': sorted(os.sched_getaffinity(0)), 'frozen': gc.get_freeze_count()}))

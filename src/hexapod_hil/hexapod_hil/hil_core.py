@@ -138,7 +138,7 @@ class HilSim:
                                  link=config.imu_link, history_length=0)
         self.stats = HilStats()
         #: where real time was lost: the physics loop's gaps and its slow steps (the
-        #: emulators' serving loops keep their own, ``bus.loop_gaps``, ``imu.loop_gaps``)
+        #: emulators keep their own, ``bus.loop_gaps`` and ``imu.late_lines``)
         self.loop_gaps = GapMeter(config.stall_s)
         self.slow_steps = GapMeter(config.stall_s)
         self._truth = self.core.ground_truth()
