@@ -10,6 +10,7 @@
     rate_hz: 50.0
     latency_timer_ms: 1.0         # the U2D2's USB latency timer (README, udev rule)
     fast_sync_read: true
+    startup_window_s: 0.5         # bus silence a ping or configure outlasts (booting chain, busy host)
     command_timeout_periods: 3    # no joint_effort_cmd for 3 periods -> safe
     bus_error_window: 5           # consecutive failed reads tolerated
     damping_kd: 0.5               # N m s/rad, damping in safe

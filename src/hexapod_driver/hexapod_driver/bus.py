@@ -170,6 +170,12 @@ def usb_latency_timer_ms(port_name: str) -> int | None:
 #: Retries of each start-up transaction (ping, configure): the cycle's own reads retry
 #: ``retries`` times (default 2), where a late answer matters more than a lost one.
 STARTUP_RETRIES = 5
+#: Silence (s) a start-up transaction outlasts beyond its retries: it retries until the bus
+#: has answered within this window (measured from the last answer, or from the start of
+#: the ping or configure). A host held up ~100 ms (seen on the HIL graph: the emulator's
+#: reads waiting on a kernel worker) or a chain still booting after power-on fails no
+#: configure; a chain that never answers fails after one window, not one per servo.
+STARTUP_WINDOW_S = 0.5
 
 
 class DxlBus:
@@ -178,8 +184,10 @@ class DxlBus:
     def __init__(self, port_name: str, ids: Sequence[int], model: ServoModel, *,
                  baud_rate: int = 1_000_000, latency_timer_ms: float = 1.0,
                  fast_sync_read: bool = True, retries: int = 2, fast_sync_give_up: int = 25,
+                 startup_window_s: float = STARTUP_WINDOW_S,
                  port_factory: Callable[[str], PortHandler] | None = None,
-                 packet_handler: Protocol2PacketHandler | None = None) -> None:
+                 packet_handler: Protocol2PacketHandler | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         if not ids or len(set(ids)) != len(ids):
             raise ValueError(f'servo IDs must be unique and non-empty, got {list(ids)}')
         self.port_name = port_name
@@ -196,6 +204,13 @@ class DxlBus:
         if self.fast_sync_give_up < 1:
             raise ValueError(f'fast_sync_give_up must be >= 1, got {fast_sync_give_up}')
         self._fast_failed_in_a_row = 0
+        if not startup_window_s >= 0.0:
+            raise ValueError(f'startup_window_s must be >= 0, got {startup_window_s}')
+        #: see :data:`STARTUP_WINDOW_S`
+        self.startup_window_s = float(startup_window_s)
+        self._clock = clock
+        #: while patient (start-up): when the bus last answered; None otherwise
+        self._answered_at: float | None = None
         self._port_factory = port_factory or (
             lambda name: LowLatencyPortHandler(name, latency_timer_ms))
         self.ph = packet_handler or PacketHandler(2.0)
@@ -276,16 +291,24 @@ class DxlBus:
         ``readTxRx`` and ``ping``. ``retries`` overrides :attr:`retries`.
         """
         attempts = 1 + (self.retries if retries is None else retries)
-        for attempt in range(attempts):
+        attempt = 0
+        while True:
             reply = self._call(what, fn, dxl_id, *args)
             result = reply[1]
             if result == COMM_SUCCESS:
+                if self._answered_at is not None:
+                    self._answered_at = self._clock()
                 return reply
             error = self._comm_error(f'{what} (ID {dxl_id})', result, [dxl_id])
-            if attempt + 1 < attempts:
-                LOG.debug('%s; retrying', error)
-                self._drain()
-        raise error
+            attempt += 1
+            if attempt >= attempts and not self._within_startup_window():
+                raise error
+            LOG.debug('%s; retrying', error)
+            self._drain()
+
+    def _within_startup_window(self) -> bool:
+        return (self._answered_at is not None
+                and self._clock() - self._answered_at < self.startup_window_s)
 
     def _drain(self) -> None:
         """Discard a late reply to the attempt that just failed: the next request would
@@ -382,15 +405,17 @@ class DxlBus:
     # --- start-up -----------------------------------------------------------------------
     @contextlib.contextmanager
     def _patient(self) -> Iterator[None]:
-        """Start-up transactions retry :data:`STARTUP_RETRIES` times: nothing waits on them,
-        and a reply lost to a busy host (seen on the HIL graph under load) would otherwise
-        fail the whole configure."""
-        retries = self.retries
+        """Start-up transactions retry :data:`STARTUP_RETRIES` times and through
+        :attr:`startup_window_s` of silence: nothing waits on them, and a reply lost to a
+        busy host (seen on the HIL graph under load) would otherwise fail the whole
+        configure."""
+        retries, answered_at = self.retries, self._answered_at
         self.retries = max(retries, STARTUP_RETRIES)
+        self._answered_at = self._clock()
         try:
             yield
         finally:
-            self.retries = retries
+            self.retries, self._answered_at = retries, answered_at
 
     def ping_all(self) -> dict[int, tuple[int, int]]:
         """Ping every ID; return ``{id: (model_number, firmware)}``.

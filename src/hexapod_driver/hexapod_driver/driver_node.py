@@ -92,6 +92,9 @@ PARAMETERS = ParamTable(
                  low=0.0, open_low=True, high=255.0),
         _setting('fast_sync_read', True,
                  'use Fast Sync Read (falls back to Sync Read on failure)'),
+        _setting('startup_window_s', 0.5,
+                 'silence of the bus a ping or configure outlasts before it fails (s)',
+                 low=0.0, high=30.0),
         _setting('command_timeout_periods', 3, 'control periods without a command before safe',
                  low=1, high=100),
         _setting('bus_error_window', 5, 'consecutive failed reads tolerated before safe',
@@ -283,7 +286,8 @@ class DriverNode(LifecycleNode):
         self._port = values['port']
         bus = DxlBus(self._port, joint_map.id_list, model, baud_rate=values['baud_rate'],
                      latency_timer_ms=values['latency_timer_ms'],
-                     fast_sync_read=values['fast_sync_read'])
+                     fast_sync_read=values['fast_sync_read'],
+                     startup_window_s=values['startup_window_s'])
         return DriverCore(bus, joint_map, model, settings)
 
     # --- lifecycle --------------------------------------------------------------------

@@ -8,9 +8,9 @@ import pytest
 from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
 
 from hexapod_driver import protocol as p
-from hexapod_driver.bus import (CommError, ConfigVerifyError, DxlBus, LowLatencyPortHandler,
-                                ModelMismatchError, PortError, PortLostError, ServoConfig,
-                                ServoError)
+from hexapod_driver.bus import (STARTUP_RETRIES, CommError, ConfigVerifyError, DxlBus,
+                                LowLatencyPortHandler, ModelMismatchError, PortError,
+                                PortLostError, ServoConfig, ServoError)
 from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_driver.units import BUILTIN_MODELS
 
@@ -177,6 +177,62 @@ def test_occasional_fast_sync_failures_keep_fast_sync(emulator, patient_bus) -> 
         assert bus.read_state().method == 'fast'  # a success starts the count again
     assert bus.use_fast_sync and bus.stats.fast_sync_disabled == ''
     assert bus.stats.fast_failures == 16
+
+
+class SteppingClock:
+    """A clock that moves 0.1 s each time it is read and runs ``then`` at one reading:
+    the bus reads its clock once per retry beyond the retry count, so the test decides in
+    which retry the chain comes back, whatever the host's timing."""
+
+    def __init__(self, then_at: int = -1, then=lambda: None) -> None:
+        self.reads, self.then_at, self.then = 0, then_at, then
+
+    def __call__(self) -> float:
+        self.reads += 1
+        if self.reads == self.then_at:
+            self.then()
+        return 0.1 * self.reads
+
+
+@pytest.mark.parametrize('window_s, answers', [(0.5, True), (0.0, False)])
+def test_start_up_outlasts_a_silent_spell_within_its_window(emulator, window_s,
+                                                            answers) -> None:
+    """A chain silent for 0.3 s (a host held up, servos still booting) is found when the
+    window is longer than that; without a window the ping fails on its retry count."""
+    emulator.set_faults(missing_ids=frozenset(IDS))
+    clock = SteppingClock(then_at=4, then=emulator.clear_faults)
+    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS,
+                 startup_window_s=window_s, clock=clock)
+    bus.open()
+    try:
+        if answers:
+            assert set(bus.ping_all()) == set(IDS)
+            assert emulator.instruction_count(p.Instruction.PING) > STARTUP_RETRIES + 1
+        else:
+            with pytest.raises(CommError, match='ping') as info:
+                bus.ping_all()
+            assert 1 in info.value.ids  # gave up after its retries, before the chain woke
+    finally:
+        bus.close()
+
+
+def test_a_chain_that_never_answers_fails_after_one_window_not_one_per_servo(
+        emulator) -> None:
+    emulator.set_faults(missing_ids=frozenset(IDS))
+    clock = SteppingClock()
+    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS,
+                 startup_window_s=0.5, clock=clock)
+    bus.open()
+    try:
+        with pytest.raises(CommError) as info:
+            bus.ping_all()
+    finally:
+        bus.close()
+    assert set(info.value.ids) == set(IDS)
+    # every servo its retry count, and beyond it one window's retries in all (the clock
+    # moves 0.1 s a reading), where a window per servo would be 18 of them (9 s)
+    by_count = len(IDS) * (STARTUP_RETRIES + 1)
+    assert by_count < emulator.instruction_count(p.Instruction.PING) <= by_count + 5
 
 
 def test_a_missing_servo_is_named_exactly(emulator, bus) -> None:
