@@ -16,6 +16,11 @@ Current, then a ``joint_states`` message built and published with rclpy.
   with a 50 Hz command stream: its CPU use (share of one core) and the ``joint_states``
   rate a listener gets. A busy executor thread starves the I/O thread of the GIL, so
   this is the figure to watch when the node's executor or threads change.
+* ``soak``: ``node_process`` for ``HEXAPOD_BENCH_DRIVER_SOAK_S`` seconds (default 60; 0
+  skips it; the deadline target is 600) with a busy-loop process at nice 0 beside it and
+  the robot's real-time settings (robot.yaml's driver entry, on this machine's last CPU;
+  the emulator, standing in for the servos, at SCHED_FIFO 90 as in hil.yaml): the
+  longest ``joint_states`` gap, gaps over 40 ms, and the VM's steal meanwhile.
 * micro-benchmarks of the protocol layer, and the computed bus-time budget of the
   README for 1-4 Mbit/s (wire bytes x 10 bit / baud, return delay 0).
 """
@@ -35,6 +40,9 @@ import numpy as np
 from benchmarks import processes
 
 LOG = logging.getLogger('bench.driver')
+#: robot.yaml's driver_node entry, on this machine's last CPU (the Jetson's CPU 2).
+ROBOT_REALTIME = (f'priority=85,cpus={max(os.sched_getaffinity(0))},lock_memory=1,'
+                  f'gc=freeze')
 N_CYCLES = 600
 N_MICRO = 2000
 
@@ -46,11 +54,25 @@ def _pct(values: list[float]) -> dict[str, float]:
             'mean': round(float(arr.mean()), 4)}
 
 
-def _start_emulator(workdir: pathlib.Path) -> tuple[subprocess.Popen, str]:
+#: The emulator's SCHED_FIFO priority in the soak: above the driver, as hil.yaml's hil_sim.
+EMULATOR_PRIORITY = 90
+
+
+def _fifo(priority: int) -> None:
+    """preexec_fn: SCHED_FIFO for the child (every thread it makes inherits it), where
+    permitted; the soak reports what it got."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError:
+        pass
+
+
+def _start_emulator(workdir: pathlib.Path, priority: int = 0) -> tuple[subprocess.Popen, str]:
     path_file = workdir / 'dxl.path'
     proc = subprocess.Popen([sys.executable, '-m', 'hexapod_driver.emulator',
                              '--path-file', str(path_file), '--log-level', 'WARNING'],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                            preexec_fn=(lambda: _fifo(priority)) if priority else None)
     deadline = time.monotonic() + 30
     while not path_file.exists():
         if proc.poll() is not None or time.monotonic() > deadline:
@@ -108,26 +130,36 @@ def _process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def node_process(workdir: pathlib.Path, window_s: float = 8.0) -> dict[str, float]:
-    """CPU share and joint_states rate of the installed driver_node under a command stream."""
+def node_process(workdir: pathlib.Path, window_s: float = 8.0, realtime: str = '',
+                 load: bool = False) -> dict[str, float]:
+    """CPU share and joint_states rate of the installed driver_node under a command stream;
+    with ``realtime`` (a ``HEXAPOD_REALTIME`` text) the driver runs with those settings and
+    the emulator at :data:`EMULATOR_PRIORITY`; ``load`` adds a busy loop at nice 0."""
     import rclpy
     from ament_index_python.packages import get_package_prefix
     from hexapod_description.constants import JOINT_NAMES
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
-    emulator, port = _start_emulator(workdir)
+    emulator, port = _start_emulator(workdir, EMULATOR_PRIORITY if realtime else 0)
     exe = pathlib.Path(get_package_prefix('hexapod_driver')) / 'lib' / 'hexapod_driver'
     namespace = f'/bench_driver_{os.getpid()}'
+    env = {**os.environ, 'HEXAPOD_REALTIME': realtime} if realtime else None
     driver = subprocess.Popen([str(exe / 'driver_node'), '--ros-args', '-r', f'__ns:={namespace}',
                                '-p', f'port:={port}', '-p', 'latency_timer_ms:=8.0'],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, env=env)
+    busy = subprocess.Popen([sys.executable, '-c', 'while True: pass']) if load else None
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_driver_probe', namespace=namespace, context=context)
-    stamps: list[float] = []
-    node.create_subscription(JointState, 'joint_states',
-                             lambda _: stamps.append(time.monotonic()), qos_profile_sensor_data)
+    stamps: list[float] = []  # arrival at this listener
+    sampled: list[float] = []  # the header stamps: when the driver read the servos
+
+    def on_state(msg: JointState) -> None:
+        stamps.append(time.monotonic())
+        sampled.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+    node.create_subscription(JointState, 'joint_states', on_state, qos_profile_sensor_data)
     pub = node.create_publisher(JointState, 'joint_effort_cmd',
                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
     command = JointState(name=list(JOINT_NAMES), effort=[0.1] * 18)
@@ -141,20 +173,44 @@ def node_process(workdir: pathlib.Path, window_s: float = 8.0) -> dict[str, floa
         if len(stamps) < 100:
             raise RuntimeError('driver_node published no joint_states')
         cpu0, t0, n0 = _process_cpu_s(driver.pid), time.monotonic(), len(stamps)
+        steal0 = processes.cpu_times()
         while time.monotonic() - t0 < window_s:
             executor.spin_once(timeout_sec=0.05)
         cpu1, t1 = _process_cpu_s(driver.pid), time.monotonic()
         gaps = np.diff(np.asarray(stamps[n0:]))
-        return {'cpu_share_of_one_core': round((cpu1 - cpu0) / (t1 - t0), 3),
-                'joint_states_hz': round((len(stamps) - n0) / (t1 - t0), 2),
-                'joint_states_max_gap_ms': round(float(gaps.max()) * 1000.0, 1)
-                if gaps.size else None}
+        figures = {'cpu_share_of_one_core': round((cpu1 - cpu0) / (t1 - t0), 3),
+                   'joint_states_hz': round((len(stamps) - n0) / (t1 - t0), 2),
+                   'joint_states_max_gap_ms': round(float(gaps.max()) * 1000.0, 1)
+                   if gaps.size else None}
+        if realtime or load:
+            figures.update({
+                'seconds': round(t1 - t0, 1), 'realtime': realtime or 'off', 'busy_loop': load,
+                'emulator_policy': _policy_name(emulator.pid),
+                'steal_share': processes.steal_share(steal0),
+                'joint_states_gap_p99_ms': round(float(np.percentile(gaps, 99)) * 1000.0, 2)
+                if gaps.size else None,
+                'gaps_over_40ms': int(np.sum(gaps > 0.04)),
+                # the driver's own cadence, without this listener's scheduling
+                'sample_max_gap_ms': round(float(np.diff(sampled[n0:]).max()) * 1000.0, 1)
+                if gaps.size else None})
+        return figures
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
+        if busy is not None:
+            busy.kill()
+            busy.wait()
         for proc in (driver, emulator):
             processes.stop(proc)
+
+
+def _policy_name(pid: int) -> str:
+    try:
+        return {os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_OTHER: 'SCHED_OTHER'}.get(
+            os.sched_getscheduler(pid), 'other')
+    except OSError:
+        return 'unknown'
 
 
 def main(out_dir: pathlib.Path) -> dict:
@@ -235,6 +291,14 @@ def main(out_dir: pathlib.Path) -> dict:
             emulator.terminate()
             emulator.wait(timeout=10)
         figures['node_process'] = node_process(pathlib.Path(tmp))
+        soak_s = float(os.environ.get('HEXAPOD_BENCH_DRIVER_SOAK_S', '60'))
+        if soak_s > 0:
+            figures['soak'] = node_process(pathlib.Path(tmp), soak_s, realtime=ROBOT_REALTIME,
+                                           load=True)
+            LOG.info('soak %.0f s, busy core, real-time: joint_states max gap %s ms, %d over '
+                     '40 ms (steal %.1f %%)', figures['soak']['seconds'],
+                     figures['soak']['joint_states_max_gap_ms'],
+                     figures['soak']['gaps_over_40ms'], 100 * figures['soak']['steal_share'])
     LOG.info('%-28s %10s %10s', 'driver (18 servos, pty)', 'p50 ms', 'p99 ms')
     for key in ('cycle_cpu_ms', 'cycle_wall_ms', 'publish_ms'):
         LOG.info('%-28s %10.3f %10.3f', key, figures[key]['p50'], figures[key]['p99'])

@@ -23,7 +23,9 @@
   between its command stamps, idle and with a busy-loop process on the other core.
 
 Durations: HEXAPOD_BENCH_LATENCY_S (default 10) and HEXAPOD_BENCH_JITTER_S (default 60)
-seconds per condition. Nothing here is asserted; figures go to out/bench/policy.json.
+seconds per condition; HEXAPOD_BENCH_JITTER_CONDITIONS (comma-separated, default all of
+idle, other_core_loaded, other_core_loaded_realtime) picks the jitter conditions. Nothing
+here is asserted; figures go to out/bench/policy.json.
 """
 
 from __future__ import annotations
@@ -307,14 +309,17 @@ def main(out_dir: pathlib.Path) -> dict:
         path = testing.save_model(testing.mlp_model(seed=0), pathlib.Path(tmp) / 'mlp.onnx')
         figures['latency'] = {trigger: bench_latency(path, trigger, latency_s)
                               for trigger in ('timer', 'joint_states')}
-        figures['jitter'] = {
-            'idle': bench_jitter(path, jitter_s, load=False),
-            'other_core_loaded': bench_jitter(path, jitter_s, load=True),
+        conditions = {
+            'idle': {'load': False},
+            'other_core_loaded': {'load': True},
             # robot.yaml's policy_node settings, on this machine's last CPU.
-            'other_core_loaded_realtime': bench_jitter(
-                path, jitter_s, load=True,
-                realtime=f'priority=80,cpus={max(os.sched_getaffinity(0))},lock_memory=1,'
-                         f'gc=freeze')}
+            'other_core_loaded_realtime': {
+                'load': True,
+                'realtime': f'priority=80,cpus={max(os.sched_getaffinity(0))},lock_memory=1,'
+                            f'gc=freeze'}}
+        wanted = os.environ.get('HEXAPOD_BENCH_JITTER_CONDITIONS', ','.join(conditions))
+        figures['jitter'] = {name: bench_jitter(path, jitter_s, **conditions[name])
+                             for name in wanted.split(',') if name}
     figures['config'] = {'latency_s': latency_s, 'jitter_s': jitter_s, 'cpus': os.cpu_count(),
                          'latency_stale_periods': LATENCY_STALE_PERIODS}
     rows = [
