@@ -4,6 +4,12 @@
 # after every other node has exited), so the policy's parting zero and the driver's torque
 # off reach the emulated servos.
 name: hil
+# The kernel's unbound workers move the serial bytes (U2D2 via ftdi_sio, the HIL's ptys) to
+# the nodes that read them; at normal priority they wait behind any busy process while a
+# real-time reader waits for them. SCHED_FIFO 1 while the graph runs: above all normal
+# work, below every node (hexapod_description.realtime.KernelWorkerBoost; CAP_SYS_NICE,
+# else logged and left as they are).
+kernel_worker_priority: 1
 nodes:
   - name: hil_sim
     package: hexapod_hil

@@ -1,5 +1,11 @@
 # The robot: Dynamixel bus, EBIMU, torque policy. The driver runs in current (torque) mode.
 name: robot
+# The kernel's unbound workers move the serial bytes (U2D2 via ftdi_sio, the HIL's ptys) to
+# the nodes that read them; at normal priority they wait behind any busy process while a
+# real-time reader waits for them. SCHED_FIFO 1 while the graph runs: above all normal
+# work, below every node (hexapod_description.realtime.KernelWorkerBoost; CAP_SYS_NICE,
+# else logged and left as they are).
+kernel_worker_priority: 1
 nodes:
   - name: driver_node
     package: hexapod_driver

@@ -17,6 +17,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import threading
 import time
 from typing import IO, Any, Callable, Mapping, Sequence
 
@@ -24,6 +25,7 @@ import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from hexapod_description.params import flatten
 from hexapod_description.realtime import ENV_VAR as REALTIME_ENV, RealtimeError, RealtimeSettings
+from hexapod_description.realtime import KernelWorkerBoost
 
 LOG = logging.getLogger('hexapod_bringup.graph')
 
@@ -64,6 +66,10 @@ class GraphSpec:
     name: str
     nodes: tuple[NodeSpec, ...]
     env: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    #: SCHED_FIFO priority for the kernel's unbound workers while the graph runs (they move
+    #: serial bytes to the readers: ``hexapod_description.realtime.KernelWorkerBoost``);
+    #: 0 leaves them alone.
+    kernel_worker_priority: int = 0
 
 
 _NODE_KEYS = {f.name for f in dataclasses.fields(NodeSpec)}
@@ -100,9 +106,16 @@ def parse_graph(data: Mapping[str, Any], source: str = '<graph>') -> GraphSpec:
     if len(set(names)) != len(names):
         raise GraphError(f'{source}: duplicate node names in {names}')
     env = {str(k): str(v) for k, v in (data.get('env') or {}).items()}
-    return GraphSpec(name=str(data.get('name', source)), nodes=tuple(nodes), env=env)
+    workers = data.get('kernel_worker_priority', 0)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= 99:
+        raise GraphError(f'{source}: kernel_worker_priority must be an integer 0-99, '
+                         f'got {workers!r}')
+    return GraphSpec(name=str(data.get('name', source)), nodes=tuple(nodes), env=env,
+                     kernel_worker_priority=workers)
 
 
+#: How often a graph with ``kernel_worker_priority`` looks for new kernel workers (s).
+KERNEL_WORKER_RESCAN_S = 1.0
 #: How long a node's ``wait_for`` paths may take to appear (s).
 WAIT_FOR_TIMEOUT_S = 60.0
 #: A ``wait_for`` path older than the graph's start by more than this is stale (s).
@@ -242,6 +255,9 @@ class GraphRunner:
         self._clock = clock
         self._running: dict[str, _Running] = {}
         self.exit_reason: str | None = None
+        self._workers: KernelWorkerBoost | None = None
+        self._workers_stop = threading.Event()
+        self._workers_thread: threading.Thread | None = None
 
     def _log_file(self, spec: NodeSpec) -> IO[bytes] | None:
         if self.log_dir is None:
@@ -266,11 +282,45 @@ class GraphRunner:
                                  {**self.overrides, **self.node_overrides.get(n.name, {})})
             for n in self.graph.nodes}
         started = time.time()
+        if self.graph.kernel_worker_priority:
+            self._boost_kernel_workers(self.graph.kernel_worker_priority)
         for spec in self.graph.nodes:
             self._wait_for(spec, started)
             argv, log_file = commands[spec.name], self._log_file(spec)
             self._running[spec.name] = _Running(spec, argv, self._spawn(spec, argv, log_file),
                                                 log_file)
+
+    @property
+    def kernel_worker_boost(self) -> KernelWorkerBoost | None:
+        """The kernel workers raised for this graph (None when it asks for none, or after
+        :meth:`stop`)."""
+        return self._workers
+
+    def _boost_kernel_workers(self, priority: int) -> None:
+        """Raise the kernel's unbound workers now and, for those it makes later, every
+        :data:`KERNEL_WORKER_RESCAN_S` until :meth:`stop` puts them back."""
+        boost = self._workers = KernelWorkerBoost(priority)
+        self._workers_stop.clear()
+
+        def apply() -> None:
+            refused = boost.refused
+            raised = boost.apply()
+            if raised:
+                LOG.debug('kernel workers %s at SCHED_FIFO %d', raised, priority)
+            if boost.refused and boost.refused != refused:
+                LOG.warning('kernel workers stay at normal priority: %s', boost.refused)
+
+        apply()
+        LOG.info('kernel workers: %d at SCHED_FIFO %d while the graph runs',
+                 len(boost.boosted), priority)
+
+        def loop() -> None:
+            while not self._workers_stop.wait(KERNEL_WORKER_RESCAN_S):
+                apply()
+
+        self._workers_thread = threading.Thread(target=loop, name='kernel-workers',
+                                                daemon=True)
+        self._workers_thread.start()
 
     def _wait_for(self, spec: NodeSpec, started: float) -> None:
         """Block until the paths of ``spec.wait_for`` exist and are fresh, or raise."""
@@ -362,6 +412,12 @@ class GraphRunner:
             codes[run.spec.name] = run.process.poll()
             if run.log_file is not None:
                 run.log_file.close()
+        if self._workers is not None:
+            self._workers_stop.set()
+            if self._workers_thread is not None:
+                self._workers_thread.join()
+            self._workers.restore()
+            self._workers = None
         return codes
 
     def _stop_group(self, runs: list[_Running], grace_s: float, term_s: float) -> None:

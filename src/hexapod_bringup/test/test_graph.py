@@ -34,6 +34,10 @@ def test_shipped_graphs_resolve_every_executable_and_params_file(name: str) -> N
      'cannot respawn'),
     ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e', 'realtime': 'priority=120'}]},
      'node a: realtime: priority must be 0-99'),
+    ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e'}],
+      'kernel_worker_priority': 100}, 'kernel_worker_priority must be an integer 0-99'),
+    ({'nodes': [{'name': 'a', 'package': 'p', 'executable': 'e'}],
+      'kernel_worker_priority': 'high'}, 'kernel_worker_priority must be'),
 ])
 def test_invalid_graphs_name_the_problem(data: dict, message: str) -> None:
     with pytest.raises(GraphError, match=message):

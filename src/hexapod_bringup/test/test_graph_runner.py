@@ -65,3 +65,35 @@ def test_a_nodes_realtime_entry_reaches_its_process(tmp_path) -> None:
     else:
         assert 'real-time: SCHED_FIFO priority 3' in text and policy == os.SCHED_FIFO, text
     assert codes == {'rtmg_node': 0}
+
+
+def test_kernel_workers_run_real_time_while_the_graph_runs_and_normal_after(tmp_path) -> None:
+    """``kernel_worker_priority`` (robot.yaml, hil.yaml): the kernel's unbound workers are at
+    SCHED_FIFO while the graph runs (or the refusal is logged) and back to normal after."""
+    graph = parse_graph({'name': 'kw', 'kernel_worker_priority': 1, 'nodes': [
+        {'name': 'rtmg_node', 'package': 'hexapod_rtmg', 'executable': 'rtmg_node'}]})
+    runner = GraphRunner(graph, log_dir=tmp_path)
+    runner.start()
+    try:
+        boost = runner.kernel_worker_boost
+        assert boost is not None
+        raised = set(boost.boosted)
+        during = {}
+        for pid in raised:
+            try:
+                during[pid] = os.sched_getscheduler(pid)
+            except ProcessLookupError:  # retired meanwhile
+                pass
+    finally:
+        runner.stop()
+    assert runner.kernel_worker_boost is None
+    if boost.refused and not raised:
+        return  # no CAP_SYS_NICE: said in the log, the graph ran on
+    assert raised and set(during.values()) == {os.SCHED_FIFO}
+    after = []
+    for pid in raised:
+        try:
+            after.append(os.sched_getscheduler(pid))
+        except ProcessLookupError:
+            pass
+    assert set(after) <= {os.SCHED_OTHER}

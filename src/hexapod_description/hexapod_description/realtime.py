@@ -25,6 +25,8 @@ import ctypes.util
 import dataclasses
 import gc
 import os
+import pathlib
+from typing import Callable
 
 ENV_VAR = 'HEXAPOD_REALTIME'
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
@@ -176,3 +178,85 @@ def settle_gc(settings: RealtimeSettings) -> list[str]:
     gc.collect()
     gc.freeze()
     return [f'gc frozen after start-up ({gc.get_freeze_count()} objects)']
+
+
+#: The name prefix of the kernel's unbound workers: the tty layer hands received serial
+#: bytes (a pty's, the U2D2's through ftdi_sio) to the line discipline in one of them.
+KERNEL_WORKER_PREFIX = 'kworker/u'
+_KTHREADD_PID = 2
+
+
+def unbound_kernel_workers(proc: pathlib.Path = pathlib.Path('/proc')) -> list[int]:
+    """PIDs of the kernel's unbound workers (threads of kthreadd named ``kworker/u...``)."""
+    pids = []
+    for entry in proc.iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            comm = (entry / 'comm').read_text().strip()
+            stat = (entry / 'stat').read_text()
+        except OSError:  # gone meanwhile
+            continue
+        fields = stat.rpartition(')')[2].split()
+        if comm.startswith(KERNEL_WORKER_PREFIX) and len(fields) > 1 \
+                and int(fields[1]) == _KTHREADD_PID:
+            pids.append(int(entry.name))
+    return sorted(pids)
+
+
+class KernelWorkerBoost:
+    """Keeps the unbound kernel workers at SCHED_FIFO ``priority`` (1: above every
+    normal-priority process, below the graph's nodes) while a real-time graph runs.
+
+    A real-time thread reading a serial line waits in the kernel until such a worker has
+    run (``flush_work`` in the tty layer); at normal priority the worker queues behind any
+    busy process, so the reader's priority is lost. Measured on the HIL graph with one busy
+    core (2026-12-17, ``src/hexapod_hil/README.md``, "Known issues"): stalls of 20-44 ms in
+    6 of 20 stand-ups and one trip without it, none with it. Workers are made and retired
+    by the kernel, so :meth:`apply` runs again every so often and boosts the new ones; only
+    workers at normal scheduling are touched, and :meth:`restore` puts those back.
+    """
+
+    def __init__(self, priority: int, proc: pathlib.Path = pathlib.Path('/proc'),
+                 setscheduler: Callable[[int, int, os.sched_param], None] = os.sched_setscheduler,
+                 getscheduler: Callable[[int], int] = os.sched_getscheduler) -> None:
+        if not 1 <= priority <= 99:
+            raise RealtimeError(f'kernel worker priority must be 1-99, got {priority}')
+        self.priority = priority
+        self._proc = proc
+        self._set, self._get = setscheduler, getscheduler
+        #: the workers this object raised (restored by :meth:`restore`)
+        self.boosted: set[int] = set()
+        #: why a boost was refused ('' while none was)
+        self.refused = ''
+
+    def apply(self) -> list[int]:
+        """Raise every worker still at normal scheduling; returns the PIDs raised now."""
+        raised = []
+        workers = unbound_kernel_workers(self._proc)
+        self.boosted &= set(workers)  # retired ones (their PIDs may come back as others)
+        for pid in workers:
+            if pid in self.boosted:
+                continue
+            try:
+                if self._get(pid) != os.SCHED_OTHER:
+                    continue  # set by someone else: not ours to change or restore
+                self._set(pid, os.SCHED_FIFO, os.sched_param(self.priority))
+            except ProcessLookupError:
+                continue
+            except OSError as exc:
+                self.refused = f'SCHED_FIFO {self.priority} for kernel worker {pid}: ' \
+                               f'{exc.strerror}'
+                continue
+            self.boosted.add(pid)
+            raised.append(pid)
+        return raised
+
+    def restore(self) -> None:
+        """Normal scheduling again for the workers :meth:`apply` raised."""
+        for pid in sorted(self.boosted):
+            try:
+                self._set(pid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:  # retired meanwhile
+                pass
+        self.boosted.clear()

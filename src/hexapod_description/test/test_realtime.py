@@ -7,7 +7,8 @@ import sys
 
 import pytest
 
-from hexapod_description.realtime import RealtimeError, RealtimeSettings, from_environment
+from hexapod_description.realtime import (KernelWorkerBoost, RealtimeError, RealtimeSettings,
+                                          from_environment, unbound_kernel_workers)
 
 
 def test_full_text_parses_and_round_trips() -> None:
@@ -120,3 +121,71 @@ def test_the_priority_comes_after_start_up_for_every_thread_made_before_and_afte
         assert got['main'] == os.SCHED_FIFO
         assert got['policies'] == [os.SCHED_FIFO, os.SCHED_FIFO], got['notes']
         assert '(2 threads)' in got['notes'][0]
+
+
+def _fake_proc(root, tasks: dict[int, tuple[str, int]]):
+    """A /proc with ``pid: (comm, ppid)`` entries (and a non-process entry)."""
+    for pid, (comm, ppid) in tasks.items():
+        (root / str(pid)).mkdir()
+        (root / str(pid) / 'comm').write_text(comm + '\n')
+        (root / str(pid) / 'stat').write_text(f'{pid} ({comm}) S {ppid} 0 0 0\n')
+    (root / 'self').mkdir()
+    return root
+
+
+class FakeScheduler:
+    """Per-PID policies; PIDs in ``refuse`` raise EPERM, as without CAP_SYS_NICE."""
+
+    def __init__(self, policies: dict[int, int], refuse=()) -> None:
+        self.policies, self.refuse, self.priorities = dict(policies), set(refuse), {}
+
+    def get(self, pid: int) -> int:
+        if pid not in self.policies:
+            raise ProcessLookupError(pid)
+        return self.policies[pid]
+
+    def set(self, pid: int, policy: int, param) -> None:
+        if pid in self.refuse:
+            raise PermissionError(1, 'Operation not permitted')
+        if pid not in self.policies:
+            raise ProcessLookupError(pid)
+        self.policies[pid], self.priorities[pid] = policy, param.sched_priority
+
+
+def test_only_the_unbound_kernel_workers_are_raised_and_put_back(tmp_path) -> None:
+    proc = _fake_proc(tmp_path, {
+        10: ('kworker/u8:2-events_unbound', 2), 11: ('kworker/u8:5', 2),
+        12: ('kworker/0:1-events', 2),          # a per-CPU worker: left alone
+        13: ('kworker/u8:fake', 999),           # a user process with a worker's name
+        14: ('kworker/u9:0', 2),                # already real-time (someone else's)
+        15: ('python', 1)})
+    sched = FakeScheduler({10: os.SCHED_OTHER, 11: os.SCHED_OTHER, 12: os.SCHED_OTHER,
+                           13: os.SCHED_OTHER, 14: os.SCHED_FIFO, 15: os.SCHED_OTHER})
+    assert unbound_kernel_workers(proc) == [10, 11, 14]
+    boost = KernelWorkerBoost(1, proc, sched.set, sched.get)
+    assert boost.apply() == [10, 11]
+    assert sched.priorities == {10: 1, 11: 1} and sched.policies[14] == os.SCHED_FIFO
+    assert boost.apply() == []  # nothing new
+    (proc / '16').mkdir()
+    (proc / '16' / 'comm').write_text('kworker/u8:7\n')
+    (proc / '16' / 'stat').write_text('16 (kworker/u8:7) I 2 0 0\n')
+    sched.policies[16] = os.SCHED_OTHER
+    assert boost.apply() == [16]  # a worker the kernel made since
+    boost.restore()
+    assert {pid: sched.policies[pid] for pid in (10, 11, 14, 16)} == {
+        10: os.SCHED_OTHER, 11: os.SCHED_OTHER, 14: os.SCHED_FIFO, 16: os.SCHED_OTHER}
+    assert boost.boosted == set()
+
+
+def test_a_refused_boost_is_said_and_the_rest_go_on(tmp_path) -> None:
+    proc = _fake_proc(tmp_path, {20: ('kworker/u8:0', 2), 21: ('kworker/u8:1', 2)})
+    sched = FakeScheduler({20: os.SCHED_OTHER, 21: os.SCHED_OTHER}, refuse={20})
+    boost = KernelWorkerBoost(1, proc, sched.set, sched.get)
+    assert boost.apply() == [21]
+    assert 'kernel worker 20' in boost.refused and 'not permitted' in boost.refused
+
+
+@pytest.mark.parametrize('priority', [0, 100])
+def test_a_kernel_worker_priority_out_of_range_is_refused(priority: int) -> None:
+    with pytest.raises(RealtimeError, match='1-99'):
+        KernelWorkerBoost(priority)
