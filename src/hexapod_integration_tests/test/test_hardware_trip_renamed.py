@@ -61,10 +61,13 @@ def test_renamed_driver_fault_sends_the_policy_to_safe(tmp_path):
             {'name': 'left_bus', 'package': 'hexapod_driver', 'executable': 'driver_node',
              'params': ['hexapod_driver/driver.yaml'],
              # The emulator answers from a Python thread of this process, as late as a
-             # loaded host schedules it: the reply timeout its own tests use.
+             # loaded host schedules it: the reply timeout its own tests use, and no Bus
+             # Watchdog (that thread's silences are the host's; a servo watchdog that
+             # expires on one, as in a CI run with colcon's load, is not the fault under
+             # test: the emulator and driver-core tests cover the watchdog).
              'overrides': {'port': str(tmp_path / 'dxl'),
                            'latency_timer_ms': EMULATED_LATENCY_TIMER_MS,
-                           'bus_error_window': 10}},
+                           'bus_error_window': 10, 'bus_watchdog_ms': 0}},
             {'name': 'policy_node', 'package': 'hexapod_policy', 'executable': 'policy_node',
              'params': ['hexapod_policy/policy.yaml'],
              'overrides': {'model_path': str(model), 'autostart': False}},
