@@ -303,11 +303,11 @@ class GraphRunner:
         self._workers_stop.clear()
 
         def apply() -> None:
-            refused = boost.refused
+            said = bool(boost.refused)
             raised = boost.apply()
             if raised:
                 LOG.debug('kernel workers %s at SCHED_FIFO %d', raised, priority)
-            if boost.refused and boost.refused != refused:
+            if boost.refused and not said:  # once: a refusal repeats for every new worker
                 LOG.warning('kernel workers stay at normal priority: %s', boost.refused)
 
         apply()
@@ -412,10 +412,9 @@ class GraphRunner:
             codes[run.spec.name] = run.process.poll()
             if run.log_file is not None:
                 run.log_file.close()
-        if self._workers is not None:
+        if self._workers is not None and self._workers_thread is not None:
             self._workers_stop.set()
-            if self._workers_thread is not None:
-                self._workers_thread.join()
+            self._workers_thread.join()
             self._workers.restore()
             self._workers = None
         return codes
