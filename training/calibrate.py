@@ -271,17 +271,29 @@ def _map_module(cmap: CommandMap):
     return MapObservation().eval()
 
 
+def fitted_range(cfg: CalibrationConfig) -> tuple[float, float, float]:
+    """The largest |command| per axis the map was fitted at: the operator's range of a
+    calibrated file (past it the map only extrapolates)."""
+    return (max(cfg.vx_levels), max(cfg.vy_levels), max(cfg.wz_levels))
+
+
 def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Path,
-                    extra: dict[str, str] | None = None) -> pathlib.Path:
+                    extra: dict[str, str] | None = None,
+                    command_limit: tuple[float, float, float] | None = None) -> pathlib.Path:
     """Write ``policy_path``'s network with ``cmap`` in front of it to ``out``: the same
     input ``obs`` [1, 65] and output ``actions``, the same contract metadata, plus
-    ``training.command_map`` (the map as JSON) and ``extra``."""
+    ``training.command_map`` (the map as JSON) and ``extra``. With ``command_limit`` the
+    file's ``hexapod.command_limit`` (what ``policy_node`` clamps ``cmd_vel`` to) becomes
+    the smaller of it and the network's own: a network trained past the operator's range
+    gives the map headroom, and the operator is still held to the range the map was
+    fitted over."""
     import tempfile
 
     import onnx
     import torch
     from onnx import compose
 
+    from hexapod_policy.contract import KEY_COMMAND_LIMIT
     from hexapod_policy.observation import OBS_DIM
 
     policy = onnx.load(str(policy_path))
@@ -300,7 +312,12 @@ def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Pa
     _rename_output(merged, 'policy/actions', 'actions')
     del merged.metadata_props[:]
     for prop in policy.metadata_props:
-        merged.metadata_props.add(key=prop.key, value=prop.value)
+        value = prop.value
+        if prop.key == KEY_COMMAND_LIMIT and command_limit is not None:
+            trained = json.loads(value)
+            value = json.dumps({axis: min(float(trained[axis]), float(limit))
+                                for axis, limit in zip(('vx', 'vy', 'wz'), command_limit)})
+        merged.metadata_props.add(key=prop.key, value=value)
     for key, value in {'training.command_map': cmap.to_json(), **(extra or {})}.items():
         merged.metadata_props.add(key=key, value=value)
     onnx.checker.check_model(merged)
@@ -327,7 +344,7 @@ def calibrate_file(source: pathlib.Path, target: pathlib.Path, cfg: CalibrationC
 
     started = time.perf_counter()
     cmap, history = fit(simulated_measure(onnx_policy(source, contract), cfg), cfg)
-    calibrated_onnx(source, cmap, target)
+    calibrated_onnx(source, cmap, target, command_limit=fitted_range(cfg))
     wall = round(time.perf_counter() - started, 1)
     LOG.info('%s (%.0f s)', target, wall)
     return {'wall_s': wall, 'history': history, 'map': json.loads(cmap.to_json())}

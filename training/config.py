@@ -302,10 +302,13 @@ class CalibrationConfig:
     """|command| of an axis at which the others count as "beside a moving axis" (the
     map blends from their alone map to their moving map up to it)."""
     limits: tuple[float, float, float] = (0.2, 0.1, 0.5)
-    """Largest command (vx, vy, wz) the map may give the network: the training range, so
-    the network is never asked for what it has not learnt (v6f's first map, capped at
-    0.25 / 0.14 / 0.65, asked for 0.14 m/s to the left and 2 of 10 randomised robots
-    fell strafing there)."""
+    """Largest command (vx, vy, wz) the map may give the network: at most the last stage's
+    training range, so the network is never asked for what it has not learnt (v6f's first
+    map, capped at 0.25 / 0.14 / 0.65 over a network trained to 0.1 m/s lateral, asked for
+    0.14 m/s to the left and 2 of 10 randomised robots fell strafing there). Headroom
+    comes from training the network wider than the operator's range (the calibrated
+    file's ``hexapod.command_limit`` is the largest fitting level, see
+    ``training.calibrate.fitted_range``)."""
     seed: int = 7
     """Seed of the fitting robots (the sweep uses 2026)."""
 

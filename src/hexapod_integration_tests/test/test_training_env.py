@@ -90,8 +90,19 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
         runner.obs[:] = 0.1
         assert runner.run().value == 'ok'
     import onnx
-    meta = {p.key: p.value for p in onnx.load(str(calibrated)).metadata_props}
+
+    def meta_of(path: pathlib.Path) -> dict[str, str]:
+        return {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    meta = meta_of(calibrated)
     assert 'training.command_map' in meta and meta['hexapod.obs_layout_version']
+    # the operator is held to the range the map was fitted over, inside the trained one
+    trained = json.loads(meta_of(tmp_path / 'stage3' / 'policy.onnx')['hexapod.command_limit'])
+    smoke_map = default_config(smoke=True).calibration
+    assert json.loads(meta['hexapod.command_limit']) == pytest.approx({
+        'vx': min(trained['vx'], max(smoke_map.vx_levels)),
+        'vy': min(trained['vy'], max(smoke_map.vy_levels)),
+        'wz': min(trained['wz'], max(smoke_map.wz_levels))})
+    assert json.loads(meta['hexapod.command_limit']) != trained
     # the file is the stage's network behind its map, nothing else
     from training.calibrate import CommandMap, with_map
     from training.export import contract_for
