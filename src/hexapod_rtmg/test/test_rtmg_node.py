@@ -79,6 +79,16 @@ class Harness:
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 10)
         self.services = {name: self.probe.create_client(Trigger, f'{ns}/rtmg_node/{name}')
                          for name in ('enable', 'stop')}
+        # Count the reference timer's finished callbacks: the executor marks a timer
+        # called (its next call moves on) before it runs the callback, so "not due any
+        # more" alone can be seen while the last reference is still being computed.
+        self.ticks = 0
+        tick = self.node.tick_timer.callback
+
+        def counted_tick() -> None:
+            tick()
+            self.ticks += 1
+        self.node.tick_timer.callback = counted_tick
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.executor.add_node(self.probe)
@@ -104,13 +114,16 @@ class Harness:
         for _ in range(round(seconds / STEP)):
             if cmd is not None:
                 self.send(cmd)
-            self.t_ns += round(STEP * 1e9)
+            step_ns = round(STEP * 1e9)
+            falls_due = self.node.tick_timer.time_until_next_call() <= step_ns
+            ticks = self.ticks
+            self.t_ns += step_ns
             self.clock_pub.publish(Clock(clock=TimeMsg(sec=self.t_ns // 10 ** 9,
                                                        nanosec=self.t_ns % 10 ** 9)))
             _wait_for(lambda: self.node.get_clock().now().nanoseconds >= self.t_ns,
                       'the node to see the simulated time')
-            _wait_for(lambda: self.node.tick_timer.time_until_next_call() > 0,
-                      'the reference timer to run')
+            if falls_due:
+                _wait_for(lambda: self.ticks > ticks, 'the reference timer to run')
         self.settle()
 
     def send(self, cmd: Twist) -> None:
