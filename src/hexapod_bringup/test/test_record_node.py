@@ -232,9 +232,10 @@ def test_sixty_seconds_at_fifty_hz_recorded_plus_dropped_equals_published(tmp_pa
                 published[topic] += 1
             wait_for(lambda: rig.received() >= published_total - 10 * len(FIFTY_HZ_TOPICS),
                      what=f'the recorder at step {step}')
-        wait_for(lambda: rig.received() >= sum(published.values()) - 2, timeout=30.0,
+        # Every message, not "nearly all, then a pause": the counts below are exact, and a
+        # recorder that falls behind on a loaded host takes its time with the last ones.
+        wait_for(lambda: rig.received() == sum(published.values()), timeout=30.0,
                  what='the last messages')
-        time.sleep(0.5)  # a best-effort sample may still be in flight
     finally:
         rig.close()
     counts = {t: rig.recorder.writer.counts[rig.name(t)]

@@ -45,7 +45,10 @@ class Probe(Node):
         self.efforts: list[tuple[float, np.ndarray]] = []
         self.states: list[float] = []
         self.policy_status: list[tuple[float, str]] = []
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # Deep enough for every command of a test: a probe that shares its process with
+        # the suite falls behind at times, and a shallow history then overwrites commands
+        # the graph did send (a rate assertion would see them as missed).
+        reliable = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(JointState, 'joint_effort_cmd', self._on_effort, reliable)
         self.create_subscription(JointState, 'joint_states', self._on_state,
                                  qos_profile_sensor_data)

@@ -99,6 +99,26 @@ def _enable_if_safe(probe: DriverProbe, runner: GraphRunner) -> None:
         _call(probe, runner, probe.enable, Trigger.Request())
 
 
+def _energise(probe: DriverProbe, runner: GraphRunner, dxl: DxlEmulator, what: str,
+              tries: int = 3) -> None:
+    """Arm and enable until every servo carries the policy's torque. The driver keeps the
+    robot's 60 ms stale window without real-time scheduling here, so a loaded host can
+    send it ``safe`` between arming and the first torque (a command 66 ms late); an
+    operator arms again, and so does this, a bounded number of times: the freeze under
+    test comes only after the torque is on."""
+    def energised() -> bool:
+        return bool(np.all(_items(dxl, 'present_current') != 0))
+    for _ in range(tries):
+        if probe.bus.get('state') != 'active':
+            _arm(probe, runner)
+        _enable_if_safe(probe, runner)
+        probe.bus = {}
+        _wait(probe, runner, lambda: energised() or probe.bus.get('state') == 'safe', what)
+        if energised():
+            return
+    raise AssertionError(f'no {what} after {tries} tries: {probe.bus}')
+
+
 @pytest.mark.timeout(400)
 def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
     namespace = f'/frozen_{os.getpid()}'
@@ -133,11 +153,7 @@ def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
             _wait(probe, runner,
                   lambda: probe.bus.get('state') in ('standby', 'active', 'safe'),
                   'a configured driver')
-            if probe.bus['state'] != 'active':
-                _arm(probe, runner)
-            _enable_if_safe(probe, runner)
-            _wait(probe, runner, lambda: bool(np.all(_items(dxl, 'present_current') != 0)),
-                  "the policy's torque in every servo")
+            _energise(probe, runner, dxl, "the policy's torque in every servo")
             assert np.all(_items(dxl, 'torque_enable') == 1)
 
             os.kill(pids['policy_node'], signal.SIGSTOP)
@@ -154,12 +170,9 @@ def test_a_frozen_policy_or_driver_leaves_no_torque_on(tmp_path):
             assert probe.bus.get('state') == 'safe', probe.bus
             assert not np.any(_items(dxl, 'torque_enable'))
 
-            _arm(probe, runner)
             # The policy itself went safe on waking if it found its inputs stale: a status
             # it sent seconds after it woke up says.
-            _enable_if_safe(probe, runner)
-            _wait(probe, runner, lambda: bool(np.all(_items(dxl, 'present_current') != 0)),
-                  'torque again after re-arming')
+            _energise(probe, runner, dxl, 'torque again after re-arming')
             os.kill(pids['driver_node'], signal.SIGSTOP)
             took = _wait(probe, runner,
                          lambda: bool(np.all(_items(dxl, 'bus_watchdog') == -1)),

@@ -37,10 +37,10 @@ def test_policy_drives_the_sim_at_the_control_rate_with_clipped_torques(tmp_path
         spin_until(probe, runner, lambda: probe.state() == 'active', 10.0, 'active state')
     gaps = np.diff([s for s, _ in probe.efforts[-150:]])
     # One command per 20 ms of sim time (50 Hz in the graph's own clock), never two for one
-    # sample. The probe's depth-1 reliable subscription may miss one on a loaded machine,
-    # which shows as a 40 ms gap; the bridge itself answers each.
-    # (In the full suite the probe shares its process with 700 other tests: 12 % missed
-    # was seen once. A miss is a whole multiple of the period, never a shorter gap.)
+    # sample. A command lost between the policy and the probe shows as a 40 ms gap (a
+    # whole multiple of the period, never a shorter one); with the probe's shallow history
+    # of before, 12 % were once lost in the full suite, where the probe shares its process
+    # with the other tests. The history now holds them all.
     assert gaps.min() >= 0.02 - 1e-6, gaps
     assert np.allclose(gaps / 0.02, np.round(gaps / 0.02), atol=1e-4), gaps
     assert np.mean(np.isclose(gaps, 0.02, atol=1e-6)) >= 0.75, gaps

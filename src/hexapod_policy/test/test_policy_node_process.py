@@ -130,12 +130,17 @@ class SensorPublisher(Node):
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM], ids=['INT', 'TERM'])
 def test_installed_node_runs_on_wall_time_and_stops_cleanly(tmp_path, stop_signal):
-    """--params-file with the shipped YAML, autostart, torques out, a signal -> exit 0."""
+    """--params-file with the shipped YAML, autostart, torques out, a signal -> exit 0.
+
+    The sensors come from a Python timer in this process: a 60 ms hiccup of it on a loaded
+    host would latch the shipped 3-period stale window to ``safe`` before any torque came,
+    so the window is widened here (the stale trip itself is tested in sim time)."""
     offsets = np.linspace(-0.2, 0.2, NUM_JOINTS)
     path = testing.save_model(testing.slice_copy_model(range(9, 27)), tmp_path / 'policy.onnx')
     proc = subprocess.Popen(
         [EXE, '--ros-args', '--params-file', PARAMS_FILE, '-p', f'model_path:={path}',
-         '-p', 'autostart:=true'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+         '-p', 'autostart:=true', '-p', 'stale_periods:=25.0'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     rclpy.init()
     node = SensorPublisher(DEFAULT_JOINT_POS + offsets)
     executor = SingleThreadedExecutor()
