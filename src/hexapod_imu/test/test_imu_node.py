@@ -71,9 +71,9 @@ def test_node_publishes_rep103_at_the_sensor_rate(emulator, start_node, listener
     wait_for(lambda: emulator.lines_sent >= sent_before + 100, 20.0, '100 more lines')
     received_after = quiet()
     sent = emulator.lines_sent - sent_before
+    received = listener.imu_since(t0)  # before the stream resumes: the window's alone
     emulator.pause(0.0)
     resumed = time.monotonic()
-    received = listener.imu_since(t0)
     # Sensor-data QoS is best effort: a loaded test process may drop a few, never invent.
     assert 0.9 * sent <= received_after - received_before == len(received) <= sent
     # The node set the sensor to quaternion + gyro + accel every 20 ms (50 Hz).
@@ -135,8 +135,19 @@ def test_bad_lines_are_counted_by_reason_and_never_fatal(emulator, start_node, l
     during = [m for m in listener.imu_since(faults_on)]
     assert len(during) >= 20  # good lines kept coming out among the bad ones
     injected = {r.value: emulator.injected[r] - before.get(r, 0) for r in DropReason}
-    wait_for(lambda: latest_diag(listener, faults_off + 0.1) is not None, 5.0,
+
+    def counted_since(t: float) -> dict[str, int] | None:
+        found = latest_diag(listener, t)
+        return None if found is None else {
+            r.value: int(found[1][f'drops_{r.value}']) for r in DropReason}
+    # The node may still be parsing the last bad lines when the first status after the
+    # faults leaves (a loaded host): give the counts up to 10 s to catch up,
+    # then compare: a count that never reaches the injected one still fails.
+    wait_for(lambda: counted_since(faults_off + 0.1) is not None, 5.0,
              'diagnostics after the faults')
+    catch_up = time.monotonic() + 10.0
+    while counted_since(faults_off + 0.1) != injected and time.monotonic() < catch_up:
+        time.sleep(0.05)
     _, values = latest_diag(listener, faults_off + 0.1)
     counted = {r.value: int(values[f'drops_{r.value}']) for r in DropReason}
     assert counted == injected
