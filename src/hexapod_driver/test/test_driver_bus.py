@@ -28,9 +28,17 @@ def emulator():
     emu.stop()
 
 
+#: The bus fixture's latency timer: a reply timeout of 2 x 50 + 2 ms, which a loaded host's
+#: scheduling of the emulator's thread cannot reach, so the tests that count instructions,
+#: failures or the read method see only what they injected (the emulator's own 16 ms gives
+#: 34 ms, and one late reply then retries a write or turns a Fast Sync Read into a Sync
+#: Read).
+PATIENT_TIMER_MS = 50.0
+
+
 @pytest.fixture
 def bus(emulator):
-    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
+    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=PATIENT_TIMER_MS)
     bus.open()
     yield bus
     bus.close()
@@ -145,20 +153,9 @@ def test_falls_back_to_sync_read_when_fast_sync_fails(emulator, bus) -> None:
     assert bus.stats.fast_failures == 1 and bus.stats.sync_reads == 1
 
 
-@pytest.fixture
-def patient_bus(emulator):
-    """A bus whose reply timeout (~100 ms) a loaded machine's scheduling cannot reach, for
-    tests that count failures and must see only the injected ones."""
-    bus = DxlBus(emulator.slave_path, IDS, XM430, latency_timer_ms=50.0)
-    bus.open()
-    yield bus
-    bus.close()
-
-
 def test_fast_sync_is_given_up_after_failing_every_cycle_while_sync_read_works(
-        emulator, patient_bus) -> None:
+        emulator, bus) -> None:
     """Servos that report new firmware but ignore 0x8A: not retried every cycle forever."""
-    bus = patient_bus
     emulator.set_faults(no_fast_sync=True)
     methods = [bus.read_state().method for _ in range(bus.fast_sync_give_up + 5)]
     assert methods == ['sync'] * len(methods)
@@ -166,8 +163,7 @@ def test_fast_sync_is_given_up_after_failing_every_cycle_while_sync_read_works(
     assert not bus.use_fast_sync and 'in a row' in bus.stats.fast_sync_disabled
 
 
-def test_occasional_fast_sync_failures_keep_fast_sync(emulator, patient_bus) -> None:
-    bus = patient_bus
+def test_occasional_fast_sync_failures_keep_fast_sync(emulator, bus) -> None:
     bus.fast_sync_give_up = 5
     for _ in range(4):  # 16 failures in all, never 5 in a row
         emulator.set_faults(no_fast_sync=True)
@@ -257,11 +253,11 @@ def test_corrupted_replies_are_rejected(emulator, bus) -> None:
 def test_delayed_replies_time_out_and_short_delays_do_not(emulator, bus) -> None:
     emulator.set_faults(delay_s=0.002)  # well inside the reply timeout
     assert bus.read_state().method == 'fast'
-    # Far beyond the ~38 ms timeout (16 ms latency timer), so that even a reader thread
+    # Far beyond the ~102 ms timeout (50 ms latency timer), so that even a reader thread
     # descheduled for a while on a loaded machine finds no reply before its deadline.
     emulator.set_faults(delay_s=0.5)
-    with pytest.raises(CommError) as info:
-        bus.read_item(2, 'present_position')
+    with pytest.raises(CommError) as info:  # one try: retries would outwait the delay
+        bus.read_item(2, 'present_position', retries=0)
     assert info.value.kind == 'timeout'
     emulator.clear_faults()
     time.sleep(0.8)  # let the late replies drain; the next transaction flushes them
@@ -348,7 +344,7 @@ def test_a_late_reply_is_never_taken_for_the_answer_to_the_next_request(emulator
     """The HIL graph's configure once read back every item shifted by one: the reply to a
     read that had timed out arrived during the next read and was taken for its answer."""
     emulator.set_item(1, 'current_limit', 793)  # 0x0319: as a one-byte answer, 0x19 = 25
-    timeout_s = (2 * EMULATED_LATENCY_TIMER_MS + 2) / 1000.0
+    timeout_s = (2 * PATIENT_TIMER_MS + 2) / 1000.0
     emulator.set_faults(delay_s=timeout_s + 0.015)  # the reply comes after the timeout
     with pytest.raises(CommError, match='no status packet'):
         bus.read_item(1, 'current_limit', retries=0)
