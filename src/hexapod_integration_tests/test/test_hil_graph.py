@@ -100,7 +100,8 @@ class Rig:
             if graph_must_live:
                 reason = self.runner.poll()
                 assert reason is None, f'{reason} while waiting for {what}'
-            assert time.monotonic() < deadline, \
+            # done() first: one spin of a stalled host may itself outlast the deadline
+            assert done() or time.monotonic() < deadline, \
                 f'no {what} within {limit_s} s; statuses {self.probe.status}'
 
     def call(self, client, request, what: str):
@@ -268,8 +269,10 @@ def test_ctrl_c_parts_with_zero_and_torque_off(tmp_path):
                        STEP_S, 'the nodes to exit', graph_must_live=False)
         codes = rig.runner.exit_codes()
         assert [codes[n] for n in ('policy_node', 'driver_node')] == [0, 0]
-        assert probe.last_effort is not None and not np.any(probe.last_effort), \
-            'the policy parts with a zero command'
+        # The policy waited until its zero was acknowledged by every reader before it
+        # exited; this probe's callback may still be behind it (a loaded host).
+        rig.spin_until(lambda: probe.last_effort is not None and not np.any(probe.last_effort),
+                       STEP_S, 'the parting zero command', graph_must_live=False)
         # Torque Enable 0 is what leaves nothing energised: Goal Current may keep the last
         # command (the driver writes 0 to it before it arms again).
         rig.spin_until(lambda: probe.hil('torque_enabled') == '0', STEP_S,
