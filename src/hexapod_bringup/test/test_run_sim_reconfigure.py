@@ -140,9 +140,14 @@ def test_a_driver_tripped_before_the_profile_is_rearmed_a_bounded_number_of_time
             assert driver.torque_requests == scenario.rearmed == round_
             assert _spin(executor, lambda: scenario.rec.events[-1]['state'] == 'active', 30.0)
         driver.trip()  # once more: given up, the run will show the trip
-        _spin(executor, lambda: False, 2.0)
+
+        def trips_seen() -> int:
+            return [e['state'] for e in scenario.rec.events].count('safe')
+        assert _spin(executor, lambda: trips_seen() == RECONFIGURE_TRIES + 1, 30.0), \
+            trips_seen()
+        _spin(executor, lambda: False, 2.0)  # and then nothing re-arms it
         assert driver.state == 'safe' and driver.torque_requests == RECONFIGURE_TRIES
-        assert [e['state'] for e in scenario.rec.events].count('safe') == RECONFIGURE_TRIES + 1
+        assert trips_seen() == RECONFIGURE_TRIES + 1
         assert scenario.t0 is None, 'the profile does not start while the driver is safe'
     finally:
         executor.shutdown()
