@@ -157,3 +157,23 @@ def test_a_parked_run_comes_back_with_its_newest_checkpoint(tmp_path) -> None:
     assert (back / 'stage1' / 'model_00100.pt').read_text() == 'model_00100.pt'
     with pytest.raises(FileExistsError):
         restore(parked, back)
+
+
+def test_reach_holds_both_signs_and_tells_a_walker_from_a_stander(tmp_path) -> None:
+    import json
+
+    from training.evaluate import SHIPPED
+    from training.export import contract_for
+    from training.reach import main, reach
+    from training.tracking import onnx_policy
+
+    rows = reach(_stand, 'vx', (0.2,), hold_s=4.0)
+    assert [r['command'] for r in rows] == [0.2, -0.2]
+    assert all(abs(r['achieved']) < 0.02 and not r['fell'] for r in rows)  # stands
+    walker = reach(onnx_policy(SHIPPED, contract_for(EnvConfig())), 'vx', (0.2,), hold_s=4.0)
+    assert walker[0]['achieved'] > 0.1 and walker[1]['achieved'] < -0.1  # v5 walks both ways
+    out = tmp_path / 'reach.json'
+    assert main([str(SHIPPED), '--axis', 'wz', '--levels', '0.3', '--hold-s', '3',
+                 '--out', str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report['axis'] == 'wz' and [r['command'] for r in report['rows']] == [0.3, -0.3]
