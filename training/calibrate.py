@@ -293,7 +293,7 @@ def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Pa
     import torch
     from onnx import compose
 
-    from hexapod_policy.contract import KEY_COMMAND_LIMIT
+    from hexapod_policy.contract import TrainedFor
     from hexapod_policy.observation import OBS_DIM
 
     policy = onnx.load(str(policy_path))
@@ -310,14 +310,14 @@ def calibrated_onnx(policy_path: pathlib.Path, cmap: CommandMap, out: pathlib.Pa
     merged.graph.input[0].name = 'obs'
     assert merged.graph.output[0].name == 'policy/actions'
     _rename_output(merged, 'policy/actions', 'actions')
+    metadata = {prop.key: prop.value for prop in policy.metadata_props}
+    trained = TrainedFor.from_metadata(metadata)
+    if trained is not None and command_limit is not None:
+        vx, vy, wz = (min(t, c) for t, c in zip(trained.command_limit, command_limit))
+        metadata.update(dataclasses.replace(trained, command_limit=(vx, vy, wz)).to_metadata())
     del merged.metadata_props[:]
-    for prop in policy.metadata_props:
-        value = prop.value
-        if prop.key == KEY_COMMAND_LIMIT and command_limit is not None:
-            trained = json.loads(value)
-            value = json.dumps({axis: min(float(trained[axis]), float(limit))
-                                for axis, limit in zip(('vx', 'vy', 'wz'), command_limit)})
-        merged.metadata_props.add(key=prop.key, value=value)
+    for key, value in metadata.items():
+        merged.metadata_props.add(key=key, value=value)
     for key, value in {'training.command_map': cmap.to_json(), **(extra or {})}.items():
         merged.metadata_props.add(key=key, value=value)
     onnx.checker.check_model(merged)

@@ -148,9 +148,8 @@ def test_bad_lines_are_counted_by_reason_and_never_fatal(emulator, start_node, l
     catch_up = time.monotonic() + 10.0
     while counted_since(faults_off + 0.1) != injected and time.monotonic() < catch_up:
         time.sleep(0.05)
+    assert counted_since(faults_off + 0.1) == injected
     _, values = latest_diag(listener, faults_off + 0.1)
-    counted = {r.value: int(values[f'drops_{r.value}']) for r in DropReason}
-    assert counted == injected
     assert values['connects'] == '1' and values['state'] == 'streaming'
     # The WARN that names the drops (the latest WARN may be a later window's staleness
     # alone, on a loaded machine).
