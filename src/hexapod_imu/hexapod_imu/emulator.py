@@ -152,6 +152,9 @@ class EbimuEmulator:
         self.injected: collections.Counter[DropReason] = collections.Counter()
         self.lines_sent = 0
         self.bytes_lost = 0
+        #: bytes that arrived while paused: the sensor never heard them (a test's proof that
+        #: a command reached a silent sensor, rather than a wait that hopes it did)
+        self.bytes_unheard = 0
         #: how late each line went out against its schedule, when over 20 ms
         self.late_lines = GapMeter(0.02)
         self.plugged = False
@@ -308,6 +311,7 @@ class EbimuEmulator:
         except OSError:  # no reader on the slave side: nothing was sent to us
             return
         if self._clock() < self._paused_until:
+            self.bytes_unheard += len(data)
             return
         self._rx = (self._rx + data)[-512:]
         end = 0

@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import time
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -130,42 +131,74 @@ def test_parser_recovers_the_state_the_emulator_encoded(remap, t):
 
 
 # --- the emulator on its pty ---------------------------------------------------------------
+# Every wait below ends on what arrived (a reply, a count of lines), bounded by PATIENCE: a
+# loaded machine makes a test slower, never wrong. Silence is shown with a sentinel: the
+# emulator answers commands in order, so nothing before the sentinel's reply means nothing
+# came for the command sent ahead of it.
+PATIENCE = 15.0
+SENTINEL = protocol.ASCII_MODE_COMMAND  # already the mode: answered, changes nothing
+
+
 def open_port(emu: EbimuEmulator) -> serial.Serial:
     port = serial.Serial(emu.path, 115200, timeout=0.05)
     port.reset_input_buffer()
     return port
 
 
-def read_for(port: serial.Serial, seconds: float) -> bytes:
-    data, end = b'', time.monotonic() + seconds
-    while time.monotonic() < end:
-        data += port.read(max(1, port.in_waiting))
-    return data
+class Reader:
+    """The port's bytes, framed as they arrive, with every body and reply kept."""
 
+    def __init__(self, port: serial.Serial) -> None:
+        self.port, self.asm = port, LineAssembler()
+        self.bodies: list[bytes] = []
+        self.replies: list[str] = []
 
-def command(port: serial.Serial, text: str, seconds: float = 0.3) -> list[str]:
-    asm = LineAssembler()
-    port.write(text.encode())
-    asm.feed(read_for(port, seconds))
-    return asm.pop_replies()
+    def until(self, done: Callable[[], bool], what: str) -> None:
+        end = time.monotonic() + PATIENCE
+        while not done():
+            assert time.monotonic() < end, f'no {what} within {PATIENCE} s'
+            self.bodies += self.asm.feed(self.port.read(max(1, self.port.in_waiting)))
+            self.replies += self.asm.pop_replies()
+
+    def lines(self, count: int) -> list[bytes]:
+        """The next ``count`` line bodies (at least)."""
+        first = len(self.bodies)
+        self.until(lambda: len(self.bodies) - first >= count, f'{count} lines')
+        return self.bodies[first:]
+
+    def command(self, text: str) -> list[str]:
+        """Send ``text`` and return the replies up to the first one (the sensor's answer)."""
+        first = len(self.replies)
+        self.port.write(text.encode())
+        self.until(lambda: len(self.replies) > first, f'reply to {text}')
+        return self.replies[first:]
+
+    def unanswered(self, text: str) -> list[str]:
+        """Send ``text`` then the sentinel; the replies besides the sentinel's ``<ok>``."""
+        first = len(self.replies)
+        self.port.write(text.encode())
+        self.command(SENTINEL)
+        return self.replies[first:-1]
 
 
 def test_emulator_answers_the_setup_and_streams_the_new_format(emulator):
     port = open_port(emulator)
     try:
-        factory = LineAssembler().feed(read_for(port, 0.2))
-        assert factory and all(len(b.split(b',')) == 4 for b in factory)  # quaternion only
+        rd = Reader(port)
+        factory = rd.lines(3)
+        assert all(len(b.split(b',')) == 4 for b in factory)  # quaternion only
         for cmd in protocol.setup_commands(protocol.DEFAULT_FIELDS, 20):
-            assert command(port, cmd, 0.1) == ['<ok>'], cmd
-        assert command(port, '<xyz9>') == []  # not a command of this sensor: no reply
-        assert command(port, '<sof7>') == []  # no such argument
+            assert rd.command(cmd) == ['<ok>'], cmd
+        assert rd.unanswered('<xyz9>') == []  # not a command of this sensor: no reply
+        assert rd.unanswered('<sof7>') == []  # no such argument
         assert emulator.period_ms == 20
-        assert command(port, '<stop>') == ['<ok>']
-        port.reset_input_buffer()
-        assert read_for(port, 0.2) == b''
-        assert command(port, '<start>', 0.05) == ['<ok>']
-        bodies = LineAssembler().feed(read_for(port, 0.3))
-        assert len(bodies) >= 5 and all(len(b.split(b',')) == 10 for b in bodies)
+        assert rd.command('<stop>') == ['<ok>']
+        stopped = len(rd.bodies)
+        time.sleep(0.2)  # ten periods in which a stream that did not stop would send
+        assert rd.unanswered('') == [] and len(rd.bodies) == stopped
+        assert rd.command('<start>') == ['<ok>']
+        bodies = rd.lines(5)
+        assert all(len(b.split(b',')) == 10 for b in bodies)
     finally:
         port.close()
 
@@ -173,14 +206,20 @@ def test_emulator_answers_the_setup_and_streams_the_new_format(emulator):
 def test_mute_and_paused_emulator_say_nothing(emulator):
     port = open_port(emulator)
     try:
+        rd = Reader(port)
         emulator.faults.mute = True
-        assert command(port, '<sog1>') == []
+        port.write(b'<sog1>' + SENTINEL.encode())
+        wait_for(lambda: emulator.commands[-2:] == ['<sog1>', SENTINEL], PATIENCE,
+                 'the muted commands handled')
         emulator.faults.mute = False
-        emulator.pause(0.4)
-        time.sleep(0.05)
-        port.reset_input_buffer()
-        assert command(port, '<sog1>', 0.2) == []  # unheard while paused
-        wait_for(lambda: port.in_waiting > 0, 2.0, 'lines after the pause')
+        assert rd.unanswered('') == []  # the two muted commands got no reply
+        emulator.pause(3600.0)
+        port.write(b'<sog0>')
+        wait_for(lambda: emulator.bytes_unheard >= 6, PATIENCE, 'the command at the sensor')
+        emulator.pause(0.0)
+        assert rd.unanswered('') == []  # unheard while paused: never answered later
+        assert '<sog0>' not in emulator.commands
+        rd.lines(2)  # streaming again
     finally:
         port.close()
 
@@ -200,8 +239,8 @@ def test_unplug_gives_the_reader_an_error_and_replug_a_new_pty_behind_the_link(e
     assert os.path.lexists(emulator.path)
     port = open_port(emulator)
     try:
-        bodies = LineAssembler().feed(read_for(port, 0.3))
-        assert bodies and all(len(b.split(b',')) == 7 for b in bodies)
+        bodies = Reader(port).lines(3)
+        assert all(len(b.split(b',')) == 7 for b in bodies)
     finally:
         port.close()
 
@@ -209,21 +248,30 @@ def test_unplug_gives_the_reader_an_error_and_replug_a_new_pty_behind_the_link(e
 def test_each_injected_fault_is_one_drop_of_its_reason(emulator):
     port = open_port(emulator)
     try:
+        rd = Reader(port)
         for cmd in protocol.setup_commands(protocol.DEFAULT_FIELDS, 5):
-            assert command(port, cmd, 0.05) == ['<ok>'], cmd
-        asm, parser = LineAssembler(), LineParser()
-        for body in asm.feed(read_for(port, 0.1)):  # the reads may start inside a line
+            assert rd.command(cmd) == ['<ok>'], cmd
+        parser = LineParser()
+        for body in rd.lines(3):  # the reads may start inside a line
             parser.parse(body)
+        asm = rd.asm
         injected_before = dict(emulator.injected)
         seen_before = {r: asm.drops[r] + parser.drops[r] for r in DropReason}
+        parsed = len(rd.bodies)
         emulator.faults = Faults(garbage_probability=0.2, truncate_probability=0.1,
                                  corrupt_probability=0.2)
-        data = read_for(port, 1.5)
+        rd.until(lambda: sum(emulator.injected.values()) - sum(injected_before.values()) > 40
+                 and len(rd.bodies) - parsed > 200, '40 faults and 200 lines')
         emulator.faults = Faults()
-        data += read_for(port, 0.2)
-        samples = [s for b in asm.feed(data) if (s := parser.parse(b)) is not None]
+        # Three clean lines after the last fault close any line it cut open; the stop's
+        # reply then comes after every byte the faults wrote.
+        sent = emulator.lines_sent
+        wait_for(lambda: emulator.lines_sent >= sent + 3, PATIENCE, 'clean lines')
+        assert rd.command('<stop>') == ['<ok>']
+        samples = [s for b in rd.bodies[parsed:] if (s := parser.parse(b)) is not None]
     finally:
         port.close()
+    assert emulator.bytes_lost == 0  # the test kept up: every injected fault was on the wire
     injected = {r: emulator.injected[r] - injected_before.get(r, 0) for r in DropReason}
     seen = {r: asm.drops[r] + parser.drops[r] - seen_before[r] for r in DropReason}
     assert sum(injected.values()) > 40
@@ -252,9 +300,8 @@ def test_emulator_cli_writes_its_path_and_streams(tmp_path):
     try:
         wait_for(path_file.exists, 10.0, 'the emulator path file')
         port = serial.Serial(path_file.read_text().strip(), 115200, timeout=0.05)
-        bodies = LineAssembler().feed(read_for(port, 0.3))
+        Reader(port).lines(5)
         port.close()
-        assert len(bodies) >= 5
         assert proc.wait(timeout=15) == 0
         assert 'sent' in proc.stderr.read()
     finally:
