@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from driver_ros_rig import wait_for
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.safety import SafetyState
 
@@ -58,17 +59,22 @@ def emulator():
     emu.stop()
 
 
+def connect_core(emulator: DxlEmulator, clock: Clock, **settings) -> DriverCore:
+    bus = DxlBus(emulator.slave_path, MAP.id_list, XM430,
+                 latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
+    core = DriverCore(bus, MAP, XM430, DriverSettings(**{'reboot_settle_s': 0.1,
+                                                         **settings}), clock=clock)
+    core.connect()
+    return core
+
+
 @pytest.fixture
 def make_core(emulator):
     cores = []
 
     def make(**settings) -> tuple[DriverCore, Clock]:
         clock = Clock()
-        bus = DxlBus(emulator.slave_path, MAP.id_list, XM430,
-                     latency_timer_ms=EMULATED_LATENCY_TIMER_MS)
-        core = DriverCore(bus, MAP, XM430, DriverSettings(**{'reboot_settle_s': 0.1,
-                                                             **settings}), clock=clock)
-        core.connect()
+        core = connect_core(emulator, clock, **settings)
         cores.append(core)
         return core, clock
 
@@ -110,25 +116,37 @@ def test_startup_configuration_and_current_limit(emulator, make_core) -> None:
     assert core.state is SafetyState.STANDBY
 
 
-def test_the_bus_watchdog_starts_with_the_control_loop_not_with_arming(
-        emulator, make_core) -> None:
-    """A control loop that starts later than the watchdog after arming trips no servo."""
-    core, clock = make_core()  # bus_watchdog_ms 100
-    core.arm()
-    watchdogs = [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)]
-    assert watchdogs == [0] * 18 and all(
-        emulator.read_item(i, 'torque_enable') == 1 for i in range(1, 19))
-    time.sleep(0.3)  # the emulator's servos count on the wall clock: three watchdogs
-    run(core, clock, 1)
-    settle(core)
-    assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [5] * 18
-    assert core.state is SafetyState.ACTIVE
-    # ... and from then on it guards the bus: a silent driver stops every servo.
-    time.sleep(0.3)
-    assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [-1] * 18
-    clock.advance(core.settings.health_period_s)  # the next health poll reads it
-    run(core, clock, 1)
-    assert core.state is SafetyState.SAFE and 'bus watchdog expired' in core.reason
+def test_the_bus_watchdog_starts_with_the_control_loop_not_with_arming() -> None:
+    """A control loop that starts later than the watchdog after arming trips no servo.
+
+    The emulator's servos count on the test's clock, so a loaded machine cannot expire a
+    watchdog between two of the test's steps."""
+    clock = Clock()
+    emulator = DxlEmulator(range(1, 19), reboot_time_s=0.05, clock=clock)
+    emulator.start()
+    core = connect_core(emulator, clock)  # bus_watchdog_ms 100
+    try:
+        core.arm()
+        watchdogs = [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)]
+        assert watchdogs == [0] * 18 and all(
+            emulator.read_item(i, 'torque_enable') == 1 for i in range(1, 19))
+        clock.advance(0.3)  # the loop starts three watchdogs after arming
+        time.sleep(0.05)  # the emulator's serving loop sees that time pass (every 5 ms)
+        run(core, clock, 1)
+        settle(core)
+        assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [5] * 18
+        assert not emulator.watchdog_expiries
+        assert core.state is SafetyState.ACTIVE
+        # ... and from then on it guards the bus: a silent driver stops every servo.
+        clock.advance(0.3)
+        wait_for(lambda: len(emulator.watchdog_expiries) == 18, 15.0, 'the watchdogs to expire')
+        assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [-1] * 18
+        clock.advance(core.settings.health_period_s)  # the next health poll reads it
+        run(core, clock, 1)
+        assert core.state is SafetyState.SAFE and 'bus watchdog expired' in core.reason
+    finally:
+        core.disconnect()
+        emulator.stop()
 
 
 def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> None:
