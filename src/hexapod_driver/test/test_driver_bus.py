@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
+from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler, port_handler
 
 from hexapod_driver import protocol as p
 from hexapod_driver.bus import (STARTUP_RETRIES, CommError, ConfigVerifyError, DxlBus,
@@ -44,8 +44,11 @@ def bus(emulator):
     bus.close()
 
 
-def test_plain_sdk_talks_to_the_emulator_unchanged(emulator) -> None:
-    """The stock PortHandler opens the pty path like /dev/ttyUSB0 and pings."""
+def test_plain_sdk_talks_to_the_emulator_unchanged(emulator, monkeypatch) -> None:
+    """The stock PortHandler opens the pty path like /dev/ttyUSB0 and pings (with the
+    SDK's own latency-timer constant raised, as for a slow adapter: the 34 ms it gives
+    by default is one stall of a loaded machine)."""
+    monkeypatch.setattr(port_handler, 'LATENCY_TIMER', PATIENT_TIMER_MS)
     port = PortHandler(emulator.slave_path)
     assert port.openPort() and port.setBaudRate(1_000_000)
     ph = PacketHandler(2.0)

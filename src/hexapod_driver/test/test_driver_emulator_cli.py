@@ -12,7 +12,7 @@ import time
 import pytest
 from ament_index_python.packages import get_package_prefix
 from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, PacketHandler,
-                           PortHandler)
+                           PortHandler, port_handler)
 
 EXE = (pathlib.Path(get_package_prefix('hexapod_driver')) / 'lib' / 'hexapod_driver'
        / 'dxl_emulator')
@@ -33,7 +33,10 @@ def _wait_file(path: pathlib.Path, proc: subprocess.Popen) -> str:
     return path.read_text().strip()
 
 
-def test_cli_serves_a_pty_with_injected_faults(workdir: pathlib.Path) -> None:
+def test_cli_serves_a_pty_with_injected_faults(workdir: pathlib.Path, monkeypatch) -> None:
+    # The SDK's latency-timer constant raised as for a slow adapter: its default 34 ms
+    # packet timeout is one stall of a loaded machine (an expected timeout waits 102 ms).
+    monkeypatch.setattr(port_handler, 'LATENCY_TIMER', 50.0)
     path_file, link = workdir / 'dxl.path', workdir / 'ttyDXL'
     proc = subprocess.Popen([str(EXE), '--ids', '1-6', '--path-file', str(path_file),
                              '--link', str(link), '--missing-id', '5',
