@@ -48,7 +48,8 @@ import uuid
 
 import numpy as np
 
-from benchmarks.processes import cpu_times, steal_share
+from benchmarks.bench_deadlines import Sampler
+from benchmarks.processes import StealSampler, cpu_times, steal_share
 
 LOG = logging.getLogger('bench_hil')
 BAUDS = (1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -236,6 +237,11 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
             rss: dict[str, dict[str, int | None]] = {n: {} for n in tracked}
             start = time.monotonic()
             cpu0 = cpu_times()
+            steal = StealSampler()
+            steal.start()
+            sched = Sampler({'hil_sim_core': pids['hil_sim_core']}
+                            if 'hil_sim_core' in pids else {})
+            sched.start()
             probe.history.clear()
             next_rss, next_cmd = start + 60.0, start
             while (now := time.monotonic()) - start < duration_s:
@@ -249,6 +255,8 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 probe.executor.spin_once(timeout_sec=0.02)
                 if runner.poll() is not None:
                     raise RuntimeError(f'graph stopped: {runner.poll()}')
+            steal.stop()
+            sched.running = False
             for n in tracked:
                 rss[n]['end_kb'] = _rss_kb(pids[n])
                 a, b = rss[n].get('after_60s_kb'), rss[n]['end_kb']
@@ -281,6 +289,11 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 'physics': {k: sim[k] for k in ('real_time_factor', 'resyncs', 'max_lag_ms',
                                                 'torso_height_m')},
                 'rss': rss,
+                'stalls': _attributed_stalls(pathlib.Path(tmp) / 'logs' / 'hil_sim.log',
+                                             steal, sched, start),
+                'steal_bursts': [{**b, 'start': round(b['start'] - start, 3),
+                                  'end': round(b['end'] - start, 3)}
+                                 for b in steal.bursts()],
                 'policy_transitions': probe.transitions,
                 #: seconds from the soak's start (negative: during the stand-up)
                 'policy_transition_s': [round(t - start, 1) for t in probe.transition_times],
@@ -291,6 +304,30 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
 
 
 _STALL = re.compile(r'stall: (\w+) held up ([0-9.]+) ms')
+_STALL_AT = re.compile(r'stall: (\w+) held up ([0-9.]+) ms, .*\(monotonic ([0-9.]+) s\)')
+
+
+def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
+                       start: float) -> list[dict]:
+    """Each stall hil_sim logged during the soak, with what the simulator's process and
+    the CPUs did meanwhile: **steal** when one CPU lost at least half the stall to the
+    hypervisor, **starved** when the process's threads waited that long in the run queue,
+    **blocked** otherwise (asleep: a lock, a pipe, uninterruptible I/O)."""
+    found = []
+    text = log.read_text(errors='replace') if log.exists() else ''
+    for match in map(_STALL_AT.search, text.splitlines()):
+        if not match or float(match[3]) < start:
+            continue
+        at, length = float(match[3]), float(match[2]) / 1e3
+        lost = steal.steal_ms(at, at + length)
+        on_cpu, waiting = (sched.during('hil_sim_core', at, at + length)
+                           if 'hil_sim_core' in sched.pids else (0.0, 0.0))
+        kind = ('steal' if lost and max(lost) >= 500 * length else
+                'starved' if waiting > 0.5 * length else 'blocked')
+        found.append({'thread': match[1], 'ms': float(match[2]), 't_s': round(at - start, 3),
+                      'kind': kind, 'steal_ms': lost, 'on_cpu_ms': round(on_cpu * 1e3, 1),
+                      'run_queue_ms': round(waiting * 1e3, 1)})
+    return found
 
 
 def standups(count: int, log_root: pathlib.Path) -> dict:
