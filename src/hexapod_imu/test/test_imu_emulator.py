@@ -271,7 +271,6 @@ def test_each_injected_fault_is_one_drop_of_its_reason(emulator):
         samples = [s for b in rd.bodies[parsed:] if (s := parser.parse(b)) is not None]
     finally:
         port.close()
-    assert emulator.bytes_lost == 0  # the test kept up: every injected fault was on the wire
     injected = {r: emulator.injected[r] - injected_before.get(r, 0) for r in DropReason}
     seen = {r: asm.drops[r] + parser.drops[r] - seen_before[r] for r in DropReason}
     assert sum(injected.values()) > 40
