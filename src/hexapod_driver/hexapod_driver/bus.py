@@ -176,6 +176,9 @@ STARTUP_RETRIES = 5
 #: reads waiting on a kernel worker) or a chain still booting after power-on fails no
 #: configure; a chain that never answers fails after one window, not one per servo.
 STARTUP_WINDOW_S = 0.5
+#: The health poll's reads, in order. The control loop makes one per cycle: all three in
+#: one cycle took it past its 20 ms period (one overrun per poll; HIL soak, 2026-12-17).
+HEALTH_PARTS = ('supply', 'hardware_error_status', 'bus_watchdog')
 
 
 class DxlBus:
@@ -645,14 +648,24 @@ class DxlBus:
             self.stats.write_failures += 1
             raise self._comm_error(f'sync write {name}', result, self.ids)
 
+    def read_health_part(self, part: str) -> dict[int, dict[str, int]]:
+        """One read of the health poll (:data:`HEALTH_PARTS`), per ID: ``supply`` is the
+        voltage (0.1 V) and temperature (deg C), the others the item of that name."""
+        if part == 'supply':
+            block = self.sync_read(p.HEALTH_BLOCK_ADDRESS, p.HEALTH_BLOCK_LENGTH)
+            volt, temp = p.X_SERIES['present_input_voltage'], p.X_SERIES['present_temperature']
+            return {i: {'voltage': volt.decode(block[i][1][:2]),
+                        'temperature': temp.decode(block[i][1][2:3])} for i in self.ids}
+        if part not in HEALTH_PARTS:
+            raise ValueError(f'no health read {part!r} (one of {HEALTH_PARTS})')
+        item = p.X_SERIES[part]
+        data = self.sync_read(item.address, item.size)
+        return {i: {part: item.decode(data[i][1])} for i in self.ids}
+
     def read_health(self) -> dict[int, dict[str, int]]:
-        """Voltage (0.1 V), temperature (deg C), hardware error and watchdog, per ID."""
-        health = self.sync_read(p.HEALTH_BLOCK_ADDRESS, p.HEALTH_BLOCK_LENGTH)
-        hw = self.sync_read(p.X_SERIES['hardware_error_status'].address, 1)
-        wd = self.sync_read(p.X_SERIES['bus_watchdog'].address, 1)
-        volt, temp = p.X_SERIES['present_input_voltage'], p.X_SERIES['present_temperature']
-        return {i: {'voltage': volt.decode(health[i][1][:2]),
-                    'temperature': temp.decode(health[i][1][2:3]),
-                    'hardware_error_status': hw[i][1][0],
-                    'bus_watchdog': p.X_SERIES['bus_watchdog'].decode(wd[i][1])}
-                for i in self.ids}
+        """Every read of the health poll at once, per ID."""
+        health: dict[int, dict[str, int]] = {i: {} for i in self.ids}
+        for part in HEALTH_PARTS:
+            for dxl_id, values in self.read_health_part(part).items():
+                health[dxl_id].update(values)
+        return health

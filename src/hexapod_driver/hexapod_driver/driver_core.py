@@ -35,7 +35,8 @@ from hexapod_description.joint_command import (CommandError, parse_effort_comman
 from hexapod_description.safety import SafetyState
 
 from . import protocol as p
-from .bus import BusError, CommError, DxlBus, PortLostError, ServoConfig, ServoError
+from .bus import (HEALTH_PARTS, BusError, CommError, DxlBus, PortLostError, ServoConfig,
+                  ServoError)
 from .joint_map import JointMap
 from .units import ServoModel
 
@@ -203,6 +204,9 @@ class DriverCore:
         self._hold_position: np.ndarray | None = None
         self._last_reading: JointReading | None = None
         self._last_health = -math.inf
+        #: the reads of the health poll in progress still to make, and what they gave
+        self._health_due: list[str] = []
+        self._health_reads: dict[int, dict[str, int]] = {}
         self.health: dict[int, dict[str, int]] = {}
         self.hardware_errors: dict[int, list[str]] = {}
         self.cycles = 0
@@ -413,9 +417,7 @@ class DriverCore:
             self._supervise(start, reading)
             self._set_watchdog()
             self._write(start, reading)
-            if start - self._last_health >= self.settings.health_period_s:
-                self._last_health = start
-                self._poll_health()
+            self._health_step(start)
         except PortLostError as exc:
             self._lose_port(exc)
             return CycleResult(None, self.state, self._clock() - start, self.port_lost)
@@ -592,12 +594,29 @@ class DriverCore:
             return False
         return True
 
-    def _poll_health(self) -> None:
+    def _health_step(self, now: float) -> None:
+        """One read of the health poll per cycle, a poll every ``health_period_s``; the
+        latched-error and watchdog checks run on the whole poll, once it is in. A failed
+        read drops the poll (the previous one stays) until the next period."""
+        if not self._health_due:
+            if now - self._last_health < self.settings.health_period_s:
+                return
+            self._last_health = now
+            self._health_due, self._health_reads = list(HEALTH_PARTS), {}
+        part = self._health_due.pop(0)
         try:
-            self.health = self.bus.read_health()
+            values = self.bus.read_health_part(part)
         except CommError as exc:
             LOG.debug('health poll failed: %s', exc)
+            self._health_due = []
             return
+        for dxl_id, read in values.items():
+            self._health_reads.setdefault(dxl_id, {}).update(read)
+        if not self._health_due:
+            self.health = self._health_reads
+            self._check_health()
+
+    def _check_health(self) -> None:
         latched = {i: p.decode_hardware_error(h['hardware_error_status'])
                    for i, h in self.health.items() if h['hardware_error_status']}
         if latched:

@@ -143,7 +143,9 @@ class ControlLoop:
         self.starts: collections.deque[float] = collections.deque(maxlen=500)
         self.durations: collections.deque[float] = collections.deque(maxlen=500)
         self.overruns = 0
-        self.late_max_s = 0.0  #: latest start of a cycle after its scheduled time
+        #: latest start of a cycle after its scheduled time (an overrun's next cycle
+        #: counts from the time it would have had; the schedule restarts from it)
+        self.late_max_s = 0.0
         self.late_over_5ms = 0  #: cycles that started more than 5 ms after their time
         self.duration_max_s = 0.0  #: longest cycle since start (``durations`` is a window)
 
@@ -169,9 +171,10 @@ class ControlLoop:
 
     def _run(self) -> None:
         deadline = time.monotonic()
+        behind = 0.0  # how far past its own time an overrun pushed this cycle's schedule
         while not self._stop.is_set():
             start = time.monotonic()
-            late = start - deadline
+            late = start - deadline + behind
             self.late_max_s = max(self.late_max_s, late)
             self.late_over_5ms += late > 0.005
             keep_going = self._step()
@@ -182,9 +185,10 @@ class ControlLoop:
             if not keep_going:
                 return
             deadline += self.period_s
-            if deadline < now:
+            behind = 0.0
+            if deadline < now:  # start at once, and count the start as late as it is
                 self.overruns += 1
-                deadline = now
+                behind, deadline = now - deadline, now
             self._idle_until(deadline)
 
     def _idle_until(self, deadline: float) -> None:

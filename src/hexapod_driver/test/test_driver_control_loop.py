@@ -46,3 +46,29 @@ def test_stop_ends_the_wait_for_the_next_step() -> None:
     loop.start()
     loop.stop()  # joins with a 5 s limit, under the 10 s period
     assert not loop.running
+
+
+def test_an_overrun_counts_the_next_start_as_late_as_it_is() -> None:
+    """A step that runs four periods long makes the next start three periods late: the
+    restarted schedule must not hide it (a loaded machine only adds lateness)."""
+    period, calls = 0.05, []
+    finished = threading.Event()
+
+    def step() -> bool:
+        calls.append(1)
+        if len(calls) == 1:
+            finished.wait(4 * period)  # runs long: nobody sets it
+        if len(calls) == 3:
+            finished.set()
+            return False
+        return True
+
+    loop = ControlLoop(period, step)
+    loop.start()
+    try:
+        assert finished.wait(10.0), 'the loop did not run three steps'
+    finally:
+        loop.stop()
+    assert loop.overruns >= 1
+    assert loop.late_max_s >= 3 * period - 1e-3
+    assert loop.late_over_5ms >= 1

@@ -15,7 +15,8 @@ from driver_ros_rig import wait_for
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.safety import SafetyState
 
-from hexapod_driver.bus import DxlBus
+from hexapod_driver import protocol as p
+from hexapod_driver.bus import HEALTH_PARTS, DxlBus
 from hexapod_driver.driver_core import CommandError, DriverCore, DriverSettings, SettingsError
 from hexapod_driver.emulator import EMULATED_LATENCY_TIMER_MS, DxlEmulator
 from hexapod_driver.joint_map import parse_joint_map
@@ -141,12 +142,39 @@ def test_the_bus_watchdog_starts_with_the_control_loop_not_with_arming() -> None
         clock.advance(0.3)
         wait_for(lambda: len(emulator.watchdog_expiries) == 18, 15.0, 'the watchdogs to expire')
         assert [emulator.read_item(i, 'bus_watchdog') for i in range(1, 19)] == [-1] * 18
-        clock.advance(core.settings.health_period_s)  # the next health poll reads it
-        run(core, clock, 1)
+        clock.advance(core.settings.health_period_s)  # the next health poll reads it:
+        run(core, clock, len(HEALTH_PARTS))  # one of its reads per cycle
         assert core.state is SafetyState.SAFE and 'bus watchdog expired' in core.reason
     finally:
         core.disconnect()
         emulator.stop()
+
+
+def test_the_health_poll_makes_one_read_per_cycle_and_checks_the_whole_poll(
+        emulator, make_core) -> None:
+    """Voltage, errors and watchdogs come in over three cycles (the three reads in one
+    cycle overran the period); the poll's checks run once all of it is in."""
+    core, clock = make_core()
+    core.arm()
+    run(core, clock, 1)  # the first cycle polls at once: start the count after it
+    run(core, clock, len(HEALTH_PARTS))
+    assert set(core.health[1]) == {'voltage', 'temperature', 'hardware_error_status',
+                                   'bus_watchdog'}
+    assert core.health[1]['bus_watchdog'] == 5
+
+    def plain_reads() -> int:
+        settle(core)
+        return emulator.instruction_count(p.Instruction.SYNC_READ)
+
+    clock.advance(core.settings.health_period_s)
+    before = plain_reads()
+    reads = []
+    for _ in range(len(HEALTH_PARTS) + 2):
+        run(core, clock, 1)
+        reads.append(plain_reads() - before)
+        before = plain_reads()
+    assert reads == [1] * len(HEALTH_PARTS) + [0, 0]  # the state itself: Fast Sync Read
+    assert core.state is SafetyState.ACTIVE
 
 
 def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> None:
