@@ -203,10 +203,19 @@ class ScenarioNode(Node):
         # A configure that failed again shows as unconfigured on the next status.
         self._lifecycle_pending = False
 
+    def graph_up(self) -> bool:
+        """Every participant of the run has found the simulator: this node has its
+        odometry and the recorder (if any) has recorded it. A participant that matched
+        the simulator later held it up for ~360 ms now and then under load (``make sim``
+        with one busy core, 2026-12-17: 2 of 5 runs, each at the moment the recorder's
+        first sample of the simulator arrived; one tripped the walking policy's stale
+        check), so the operator enables only after that."""
+        return self.recorder_ready and self.sim_now > 0.0
+
     def _try_enable(self) -> None:
-        """Ask the controller to take over, as an operator would, until it accepts (it
-        refuses while its inputs are not yet fresh)."""
-        if self.enabled or self._enable_pending is not None:
+        """Ask the controller to take over, as an operator would, once the graph is up
+        and until it accepts (it refuses while its inputs are not yet fresh)."""
+        if self.enabled or self._enable_pending is not None or not self.graph_up():
             return
         if not self._enable.service_is_ready():
             return
@@ -498,6 +507,10 @@ def main(args: list[str] | None = None) -> int:
     if controller == 'policy':
         node_overrides['policy_node'] = {'model_path': str(model)}
     graph_overrides = dict(node_overrides)
+    if controller == 'policy' and not opts.hil:
+        # The operator enables the policy once the graph is up (ScenarioNode.graph_up),
+        # rather than the policy taking over on its own when its inputs are fresh.
+        graph_overrides['policy_node'] = {**node_overrides['policy_node'], 'autostart': False}
     if opts.hil:
         graph_overrides['hil_sim'] = graph_overrides.pop('sim_bridge')
     LOG.info('controller %s, scene %s%s', controller, opts.scene, ' (hil)' if opts.hil else '')
@@ -506,7 +519,7 @@ def main(args: list[str] | None = None) -> int:
                                     log_dir=opts.out / 'logs', wall_limit_s=opts.timeout,
                                     record=None if opts.no_record else opts.out / 'recording',
                                     enable='policy_node/enable' if controller == 'policy'
-                                    else '', enable_at_start=opts.hil,
+                                    else '', enable_at_start=True,
                                     reconfigure='driver_node' if opts.hil else '',
                                     rearm='driver_node/torque' if opts.hil else '',
                                     settle_s=HIL_STAND_UP_S if opts.hil else 1.0)

@@ -1,5 +1,6 @@
-"""``run_sim --hil``'s operator repeats the driver's failed configure and re-arms a driver
-that a start-up stall tripped before the profile, as a person would.
+"""``run_sim``'s operator repeats the driver's failed configure, re-arms a driver that a
+start-up stall tripped before the profile, and enables the policy once the graph is up,
+as a person would.
 
 A managed node named ``driver_node`` (rclpy's LifecycleNode over real DDS) fails its
 first configures the way the driver does when no servo answered (``unconfigured`` with an
@@ -18,11 +19,13 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
+from hexapod_bringup.graph import RECORDER_NAME
 from hexapod_bringup.run_sim import RECONFIGURE_TRIES, ScenarioNode
-from hexapod_description.diagnostics import DiagnosticsPublisher, Level
+from hexapod_description.diagnostics import DiagnosticsPublisher, Level, status_prefix
 
 _counter = itertools.count()
 
@@ -153,4 +156,63 @@ def test_a_driver_tripped_before_the_profile_is_rearmed_a_bounded_number_of_time
         executor.shutdown()
         scenario.destroy_node()
         driver.destroy_node()
+        rclpy.try_shutdown()
+
+
+class WaitingGraph(Node):
+    """A policy's ``~/enable`` (counting calls), and on request the simulator's odometry
+    and the recorder's status that it has recorded it."""
+
+    def __init__(self, namespace: str) -> None:
+        super().__init__('policy_node', namespace=namespace)
+        self.enables = 0
+        self.odometry = self.recorded = False
+        self.create_service(Trigger, '~/enable', self._on_enable)
+        self._odom = self.create_publisher(Odometry, 'sim/odom', 10)
+        self._recorder = DiagnosticsPublisher(self)
+        self.create_timer(0.05, self._publish)
+
+    def _on_enable(self, request: Trigger.Request, response: Trigger.Response):
+        self.enables += 1
+        response.success, response.message = True, 'active: enable requested'
+        return response
+
+    def _publish(self) -> None:
+        if self.odometry:
+            msg = Odometry()
+            msg.header.stamp.sec = 5
+            self._odom.publish(msg)
+        topics = self.resolve_topic_name('sim/odom') if self.recorded else ''
+        status = self._recorder.status('recording', Level.OK, 'recording',
+                                       {'topics_recorded': topics}, 'mcap:test')
+        status.name = f'{status_prefix(self.get_namespace(), RECORDER_NAME)}: recording'
+        self._recorder.publish([status])
+
+
+def test_the_operator_enables_the_policy_only_once_the_graph_is_up():
+    """make sim's operator: no enable before this node has the simulator's odometry and
+    the recorder has recorded it (a late match held the simulator up), then one."""
+    namespace = f'/graphup{os.getpid()}_{next(_counter)}'
+    rclpy.init()
+    graph = WaitingGraph(namespace)
+    scenario = ScenarioNode(enable='policy_node/enable', wait_for_recorder=True,
+                            namespace=namespace)
+    executor = SingleThreadedExecutor()
+    for node in (graph, scenario):
+        executor.add_node(node)
+    try:
+        _spin(executor, lambda: False, 1.5)  # three enable periods: the service is there
+        assert graph.enables == 0 and not scenario.graph_up()
+        graph.odometry = True
+        assert _spin(executor, lambda: scenario.sim_now > 0.0, 30.0), 'no odometry'
+        _spin(executor, lambda: False, 1.5)
+        assert graph.enables == 0, 'enabled before the recorder had the simulator'
+        graph.recorded = True
+        assert _spin(executor, lambda: scenario.enabled, 30.0), 'never enabled'
+        _spin(executor, lambda: False, 1.5)
+        assert graph.enables == 1
+    finally:
+        executor.shutdown()
+        scenario.destroy_node()
+        graph.destroy_node()
         rclpy.try_shutdown()

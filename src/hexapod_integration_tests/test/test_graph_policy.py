@@ -162,16 +162,40 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
 
     # Lockstep on sim time: the bridge waits for each command, so a loaded machine slows the
     # run down but cannot starve the policy of samples (real-time make sim's deadlines are
-    # measured by make bench, not asserted here).
+    # measured by make bench, not asserted here). The operator is a third process that the
+    # bridge does not wait for: held up on a loaded machine it sends each segment's command
+    # late in sim time (at 10x real time a 100 ms stall is a second), so each segment is
+    # measured from when the operator sent its command (the recording holds what it sent),
+    # and the policy holds a late command instead of zeroing it after 0.5 s (in 1 of 10
+    # suite runs with one busy core the forward segment lost a quarter of its speed so).
     profile = (Segment('forward', 6.0, vx=0.15), Segment('turn', 5.0, wz=0.3))
     graph = load_graph('sim_policy')
-    nodes = {'sim_bridge': LOCKSTEP, 'policy_node': {'autostart_steady_s': 0.0}}
+    nodes = {'sim_bridge': LOCKSTEP,
+             'policy_node': {'autostart_steady_s': 0.0, 'cmd_timeout': 60.0}}
     rec, reason = run_graph_profile(graph, profile, node_overrides=nodes,
                                     overrides={'use_sim_time': True}, log_dir=tmp_path,
                                     wall_limit_s=240.0)
     assert reason is None, reason
     reference = run_reference(graph, profile, node_overrides=nodes)
-    for ros, ref in zip(segment_speeds(rec, profile), segment_speeds(reference, profile)):
-        np.testing.assert_allclose(ros['measured'], ref['measured'], atol=0.015,
-                                   err_msg=f"{ros['segment']}; controller states {rec.events}")
-    assert segment_speeds(rec, profile)[0]['measured'][0] > 0.03  # it does walk
+    ros_speeds = speeds_as_sent(rec, profile)
+    for segment, ros, ref in zip(profile, ros_speeds, segment_speeds(reference, profile)):
+        np.testing.assert_allclose(ros, ref['measured'], atol=0.015,
+                                   err_msg=f"{segment.name}; controller states {rec.events}")
+    assert ros_speeds[0][0] > 0.03  # it does walk
+
+
+def speeds_as_sent(rec, profile) -> list[np.ndarray]:
+    """Per segment, the mean measured (vx, vy, wz) over the samples during which the
+    operator had sent that segment's command, from two gait cycles after it first did
+    (as ``segment_speeds`` skips them after the profile's own switch)."""
+    from hexapod_bringup.scenario import GAIT_CYCLE_S
+
+    t, cmd, vel = np.array(rec.t), np.array(rec.cmd), np.array(rec.vel)[:, :3]
+    out = []
+    for segment in profile:
+        sent = np.all(np.isclose(cmd, (segment.vx, segment.vy, segment.wz)), axis=1)
+        assert sent.any(), f'the operator never sent {segment.name}'
+        window = sent & (t >= t[np.argmax(sent)] + 2.0 * GAIT_CYCLE_S)
+        assert window.sum() > 50, f'{segment.name}: {window.sum()} samples'
+        out.append(vel[window].mean(axis=0))
+    return out
