@@ -9,6 +9,7 @@ import time
 
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -17,6 +18,7 @@ from sensor_msgs.msg import JointState
 
 from hexapod_bringup.bringup import RECORD_ENV, recorded
 from hexapod_bringup.graph import RECORDER_NAME, GraphRunner, load_graph, with_recorder
+from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, values_of
 
 
 def wait_for(predicate, limit_s: float) -> bool:
@@ -54,13 +56,28 @@ def test_the_policys_parting_zero_command_is_recorded(tmp_path: pathlib.Path):
     probe.create_subscription(
         JointState, 'joint_effort_cmd', lambda m: commands.append(list(m.effort)),
         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    # The recorder may find the policy seconds after this probe did (DDS discovery on a
+    # loaded machine): the steps are counted from when its status says it has recorded
+    # the commands.
+    recording_since: list[int] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if not recording_since and status.name.endswith(f'{RECORDER_NAME}: recording') \
+                    and '/joint_effort_cmd' in values_of(status).get('topics_recorded', ''):
+                recording_since.append(len(commands))
+    probe.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diagnostics, 50)
+
+    def steps_recorded() -> int:
+        start = recording_since[0] if recording_since else len(commands)
+        return sum(any(v != 0.0 for v in c) for c in commands[start:])
     policy_log = tmp_path / 'logs' / 'policy_node.log'
     runner.start()
     try:
         # Some steps under the policy, as seen by a subscriber of the same QoS as the
         # recorder's (wall time alone proves nothing on a loaded machine).
         deadline = time.monotonic() + 180.0
-        while sum(any(v != 0.0 for v in c) for c in commands) < 25:
+        while steps_recorded() < 25:
             rclpy.spin_once(probe, timeout_sec=0.05)
             assert runner.poll() is None
             assert time.monotonic() < deadline, \
