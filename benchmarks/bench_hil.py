@@ -272,7 +272,7 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 'driver': {k: last_bus[k] for k in (
                     'state', 'late_max_ms', 'late_over_5ms', 'overruns', 'cycles',
                     'failed_cycles', 'timeouts', 'cycle_time_ms_max_total',
-                    'rate_hz_measured', 'commands_timed')},
+                    'rate_hz_measured', 'commands_timed', 'slowest_cycle', 'gc_pauses')},
                 # state read on the bus -> the Goal Current written from it (the last
                 # 3000 commands): physics -> torque, but for the present values' age
                 # (at most one physics step) and the servo applying it (the next step)
@@ -291,6 +291,7 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 'rss': rss,
                 'stalls': _attributed_stalls(pathlib.Path(tmp) / 'logs' / 'hil_sim.log',
                                              steal, sched, start),
+                'driver_slow_cycles': _slow_cycles(pathlib.Path(tmp) / 'logs' / 'driver_node.log'),
                 'steal_bursts': [{**b, 'start': round(b['start'] - start, 3),
                                   'end': round(b['end'] - start, 3)}
                                  for b in steal.bursts()],
@@ -330,6 +331,13 @@ def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
     return found
 
 
+def _slow_cycles(log: pathlib.Path) -> list[str]:
+    """The driver's warnings of cycles over two periods, each with its phases and GC."""
+    text = log.read_text(errors='replace') if log.exists() else ''
+    return [line.split('slow cycle: ', 1)[1][:240] for line in text.splitlines()
+            if 'slow cycle: ' in line]
+
+
 def standups(count: int, log_root: pathlib.Path) -> dict:
     """``count`` start-ups of the graph to a 2 s walk; what tripped and what stalled."""
     from hexapod_bringup.graph import load_graph
@@ -365,6 +373,8 @@ def standups(count: int, log_root: pathlib.Path) -> dict:
             'configure_failures': sum('cannot start the bus' in line
                                       for line in lines('driver_node')),
             'watchdog_expiries': sum('bus watchdog of ID' in line for line in lines('hil_sim')),
+            # the driver's own account of a cycle over two periods: which phase took it
+            'driver_slow_cycles': _slow_cycles(logs / 'driver_node.log'),
             'longest_stall_ms': stalls,
         })
         shutil.rmtree(wires, ignore_errors=True)

@@ -26,6 +26,7 @@ import dataclasses
 import gc
 import os
 import pathlib
+import time
 from typing import Callable
 
 ENV_VAR = 'HEXAPOD_REALTIME'
@@ -178,6 +179,52 @@ def settle_gc(settings: RealtimeSettings) -> list[str]:
     gc.collect()
     gc.freeze()
     return [f'gc frozen after start-up ({gc.get_freeze_count()} objects)']
+
+
+class GcPauses:
+    """Times the garbage collector's pauses in this process (``gc.callbacks``).
+
+    A stall of a loop that no scheduler figure explains is either the process's own work
+    or a collection; this says which: per generation, how many collections ran and the
+    longest, and when the longest of all ended. ``clock`` is injectable for tests."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self._clock = clock
+        self._started: float | None = None
+        self.counts = [0, 0, 0]  #: collections per generation
+        self.max_s = [0.0, 0.0, 0.0]  #: longest pause per generation (s)
+        self.longest_at: float | None = None  #: clock time the longest pause ended
+        self.over_5ms = 0  #: pauses longer than 5 ms (a tenth of a 50 Hz period)
+
+    def install(self) -> 'GcPauses':
+        if self._on_gc not in gc.callbacks:
+            gc.callbacks.append(self._on_gc)
+        return self
+
+    def remove(self) -> None:
+        if self._on_gc in gc.callbacks:
+            gc.callbacks.remove(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        now = self._clock()
+        if phase == 'start':
+            self._started = now
+            return
+        if self._started is None:
+            return
+        pause, self._started = now - self._started, None
+        generation = min(int(info.get('generation', 2)), 2)
+        self.counts[generation] += 1
+        if pause > max(self.max_s):
+            self.longest_at = now
+        self.max_s[generation] = max(self.max_s[generation], pause)
+        self.over_5ms += pause > 0.005
+
+    def summary(self) -> str:
+        """``gen0 120 (max 0.4 ms), gen1 11 (0.9 ms), gen2 1 (31.0 ms), 1 over 5 ms``."""
+        parts = [f'gen{g} {n} (max {m * 1e3:.1f} ms)'
+                 for g, (n, m) in enumerate(zip(self.counts, self.max_s))]
+        return ', '.join(parts) + f', {self.over_5ms} over 5 ms'
 
 
 #: The name prefix of the kernel's unbound workers: the tty layer hands received serial

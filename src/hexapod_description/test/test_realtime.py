@@ -189,3 +189,27 @@ def test_a_refused_boost_is_said_and_the_rest_go_on(tmp_path) -> None:
 def test_a_kernel_worker_priority_out_of_range_is_refused(priority: int) -> None:
     with pytest.raises(RealtimeError, match='1-99'):
         KernelWorkerBoost(priority)
+
+
+def test_gc_pauses_are_timed_per_generation_on_the_given_clock() -> None:
+    """Each collection's pause lands in its generation, measured on the injected clock."""
+    import gc
+
+    from hexapod_description.realtime import GcPauses
+
+    ticks = iter(range(0, 10_000, 7))  # every reading 7 ms after the last
+    pauses = GcPauses(clock=lambda: next(ticks) / 1000.0).install()
+    try:
+        before = list(pauses.counts)
+        gc.collect(0)
+        gc.collect(2)
+    finally:
+        pauses.remove()
+    assert pauses._on_gc not in gc.callbacks
+    assert pauses.counts[0] - before[0] >= 1 and pauses.counts[2] - before[2] >= 1
+    assert pauses.max_s[2] == pytest.approx(0.007) and pauses.over_5ms >= 2
+    assert pauses.longest_at is not None
+    assert 'gen2' in pauses.summary() and '7.0 ms' in pauses.summary()
+    counted = list(pauses.counts)
+    gc.collect()  # removed: not counted any more
+    assert pauses.counts == counted

@@ -159,6 +159,13 @@ class DriverStatus:
     fast_sync: bool
     #: state read start -> end of the Goal Current write computed from it (s), per command
     state_to_goal_s: list[float] = dataclasses.field(default_factory=list)
+    #: the longest cycle so far by phase (``DriverCore.slowest_cycle``)
+    slowest_cycle: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+#: The parts of a control cycle, in order: the state read, the safety supervision and
+#: watchdog, the goal write, the health poll.
+CYCLE_PHASES = ('read', 'supervise', 'write', 'health')
 
 
 class DriverCore:
@@ -215,6 +222,10 @@ class DriverCore:
         self.rejected_commands = 0
         self.last_rejection = ''
         self._bus_times: collections.deque[float] = collections.deque(maxlen=200)
+        #: the longest cycle so far, split into :data:`CYCLE_PHASES` (s), with its
+        #: ``total`` and start time ``at``: which part of a stalled cycle took the time
+        self.slowest_cycle: dict[str, float] = {}
+        self.last_cycle: dict[str, float] = {}  #: the same for the latest cycle
         # current limit per servo from the joint torque limit (the servo clips too)
         amps = self.joints.torque_limit / model.torque_constant
         limits = np.minimum(np.ceil(amps / model.current_unit), model.current_limit_max)
@@ -412,17 +423,26 @@ class DriverCore:
         start = self._clock()
         if self.port_lost or not self.bus.is_open:
             return CycleResult(None, self.state, 0.0, self.port_lost or 'port closed')
+        marks = [start]
         try:
             reading = self._read(start)
+            marks.append(self._clock())
             self._supervise(start, reading)
             self._set_watchdog()
+            marks.append(self._clock())
             self._write(start, reading)
+            marks.append(self._clock())
             self._health_step(start)
         except PortLostError as exc:
             self._lose_port(exc)
             return CycleResult(None, self.state, self._clock() - start, self.port_lost)
-        bus_time = self._clock() - start
+        marks.append(self._clock())
+        bus_time = marks[-1] - start
         self._bus_times.append(bus_time)
+        self.last_cycle = {'total': bus_time, 'at': start, **{
+            phase: b - a for phase, a, b in zip(CYCLE_PHASES, marks, marks[1:])}}
+        if bus_time > self.slowest_cycle.get('total', 0.0):
+            self.slowest_cycle = self.last_cycle
         self.cycles += 1
         return CycleResult(reading, self.state, bus_time, read_at=start)
 
@@ -654,4 +674,5 @@ class DriverCore:
             hardware_errors=dict(self.hardware_errors), health=dict(self.health),
             bus_time_s=list(self._bus_times),
             command_age_s=None if self._latest is None else now - self._latest[2],
-            fast_sync=self.bus.use_fast_sync, state_to_goal_s=list(self._state_to_goal))
+            fast_sync=self.bus.use_fast_sync, state_to_goal_s=list(self._state_to_goal),
+            slowest_cycle=dict(self.slowest_cycle))

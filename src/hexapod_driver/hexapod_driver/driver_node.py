@@ -30,6 +30,7 @@ from hexapod_description.diagnostics import KIND_DYNAMIXEL, DiagnosticsPublisher
     hardware_id
 from hexapod_description.lifecycle import refuse_unavailable_transitions
 from hexapod_description.params import Param, ParameterError, ParamTable
+from hexapod_description.realtime import GcPauses
 from hexapod_description.ros_spin import run_node
 from hexapod_description.safety import SafetyState
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -220,6 +221,19 @@ def _percentile_ms(values: Sequence[float], q: float) -> float:
 READ_STAMPS_KEPT = 5
 
 
+#: A cycle longer than this many periods is logged with its phases (a command timeout
+#: is 3 periods: the warning comes before the trip it may cause).
+SLOW_CYCLE_PERIODS = 2.0
+
+
+def _phases_text(phases: Mapping[str, float]) -> str:
+    """``216.7 ms at 1234.567 s: lock_wait 0.0, read 210.1, ... ms`` ('none' before a cycle)."""
+    if not phases:
+        return 'none'
+    parts = ', '.join(f'{k} {v * 1e3:.1f}' for k, v in phases.items() if k not in ('total', 'at'))
+    return f"{phases['total'] * 1e3:.1f} ms at {phases['at']:.3f} s (monotonic): {parts} ms"
+
+
 def _stamp_ns(stamp: Any) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -241,6 +255,11 @@ class DriverNode(LifecycleNode):
         #: messages counted on this side, for a receiver to compare with its own count
         self.commands_received = 0
         self.joint_states_published = 0
+        #: the longest I/O step so far: the bus lock's wait, the core's cycle phases,
+        #: the publish (s) and when it started; with the collector's pauses, what
+        #: held up a stalled cycle
+        self.slowest_step: dict[str, float] = {}
+        self.gc_pauses = GcPauses().install()
         #: stamp (ns) of each recent joint_states -> when its state read started; a
         #: command may echo the stamp of the sample it answers (policy_node stepping on
         #: joint_states does)
@@ -401,7 +420,9 @@ class DriverNode(LifecycleNode):
 
     # --- the I/O thread ---------------------------------------------------------------
     def _step(self) -> bool:
+        asked = time.monotonic()
         with self._lock:
+            locked = time.monotonic()
             result = self._core.cycle()
         if result.port_lost:
             self._port_lost_guard.trigger()
@@ -420,7 +441,25 @@ class DriverNode(LifecycleNode):
             msg.effort = reading.effort.tolist()
             self._joint_pub.publish(msg)
             self.joint_states_published += 1
+        self._account(asked, locked, result.bus_time_s)
         return True
+
+    def _account(self, asked: float, locked: float, bus_time: float) -> None:
+        """Keep the slowest step's phases; log a step over ``SLOW_CYCLE_PERIODS``."""
+        done = time.monotonic()
+        took = done - asked
+        slow = took > SLOW_CYCLE_PERIODS * self._core.settings.period_s
+        if not slow and took <= self.slowest_step.get('total', 0.0):
+            return
+        phases = {k: v for k, v in self._core.last_cycle.items() if k not in ('total', 'at')}
+        step = {'total': took, 'at': asked, 'lock_wait': locked - asked, **phases,
+                'publish': done - locked - bus_time}
+        if took > self.slowest_step.get('total', 0.0):
+            self.slowest_step = step
+        if slow:
+            self.get_logger().warning(
+                f'slow cycle: {_phases_text(step)}; gc {self.gc_pauses.summary()}',
+                throttle_duration_sec=1.0)
 
     def _write_arrived(self) -> None:
         with self._lock:
@@ -505,6 +544,8 @@ class DriverNode(LifecycleNode):
             'cycle_time_ms_max_total': (round(loop.duration_max_s * 1e3, 3)
                                         if loop is not None else 0.0),
             'late_over_5ms': loop.late_over_5ms if loop is not None else 0,
+            'slowest_cycle': _phases_text(self.slowest_step),
+            'gc_pauses': self.gc_pauses.summary(),
             'commands_received': self.commands_received,
             'joint_states_published': self.joint_states_published,
             'cycles': st.cycles, 'failed_cycles': st.failed_cycles,
@@ -580,6 +621,7 @@ class DriverNode(LifecycleNode):
         """Torque off and close the port first: run_node destroys the node on every way
         out (signal, failure), and the servos must not be left holding torque."""
         self.release()
+        self.gc_pauses.remove()
         super().destroy_node()
 
 

@@ -177,6 +177,29 @@ def test_the_health_poll_makes_one_read_per_cycle_and_checks_the_whole_poll(
     assert core.state is SafetyState.ACTIVE
 
 
+def test_a_slow_cycle_is_split_into_its_phases(emulator, make_core) -> None:
+    """The slowest cycle says which part took the time (here a state read held 150 ms)."""
+    core, clock = make_core()
+    core.arm()
+    run(core, clock, 2)
+    read_state = core.bus.read_state
+
+    def slow_read():
+        clock.advance(0.15)
+        return read_state()
+    core.bus.read_state = slow_read
+    run(core, clock, 1)
+    core.bus.read_state = read_state
+    run(core, clock, 2)
+    slowest = core.status().slowest_cycle
+    assert slowest['read'] == pytest.approx(0.15)
+    assert slowest['total'] == pytest.approx(0.15)
+    assert slowest['supervise'] == slowest['write'] == slowest['health'] == 0.0
+    assert slowest['at'] == pytest.approx(100.0 + 3 * PERIOD)
+    assert core.last_cycle['total'] == 0.0  # the cycles after it were quick
+    assert core.state is SafetyState.ACTIVE
+
+
 def test_torque_command_lands_in_goal_current_with_sign(emulator, make_core) -> None:
     core, clock = make_core()
     core.arm()

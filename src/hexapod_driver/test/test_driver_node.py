@@ -203,6 +203,14 @@ def test_bad_commands_are_rejected_whole_and_counted(rig: Rig) -> None:
     assert rig.bus()['state'] == 'active'
 
 
+def slowest_cycle(text: str) -> tuple[float, dict[str, float]]:
+    """``12.3 ms at 5.000 s (monotonic): lock_wait 0.0, read 11.0, ... ms`` -> ms figures."""
+    head, _, parts = text.partition(': ')
+    phases = {name: float(ms) for name, ms in
+              (part.split() for part in parts.removesuffix(' ms').split(', '))}
+    return float(head.split()[0]), phases
+
+
 def test_tolerated_bus_errors_warn_then_clear(rig: Rig) -> None:
     rig.probe.stream([0.0] * 18)
     rig.emulator.set_faults(drop_rate=0.1)
@@ -245,6 +253,11 @@ def test_delayed_replies_beyond_the_window_go_safe_and_recover(rig: Rig) -> None
     rig.emulator.set_faults(delay_s=0.05)
     status = rig.wait_state('safe')
     assert 'bus errors' in status['reason'] and 'There is no status packet' in status['reason']
+    # The slowest cycle, split into its parts, names the read that waited for the replies.
+    total, phases = slowest_cycle(rig.bus()['slowest_cycle'])
+    assert max(phases, key=phases.get) == 'read', phases
+    assert sum(phases.values()) == pytest.approx(total, abs=0.35)
+    assert 'gen2' in rig.bus()['gc_pauses']
     rig.emulator.clear_faults()
     count = rig.probe.joint_state_count()
     rig.wait(lambda: rig.probe.joint_state_count() > count + 10, 'joint_states resume')

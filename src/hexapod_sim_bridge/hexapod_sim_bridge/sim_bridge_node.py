@@ -42,11 +42,13 @@ from std_srvs.srv import SetBool, Trigger
 from hexapod_description.constants import JOINT_NAMES
 from hexapod_description.diagnostics import KIND_MUJOCO, DiagnosticsPublisher, Level, \
     hardware_id
+from hexapod_description.gaps import GapMeter
 from hexapod_description.joint_command import (CommandError, EffortCommand,
                                                parse_effort_command, parse_position_command)
 from hexapod_description.model import MAX_ROUGH_HEIGHT
 from hexapod_description.params import COVARIANCE_RULE, Param, ParameterError, ParamTable, \
     covariance3x3, diagonal3x3
+from hexapod_description.realtime import GcPauses
 from hexapod_description.ros_spin import StartupError, run_node
 from hexapod_sim_bridge.sensors import SensorConfig
 from hexapod_sim_bridge.sim_core import (GroundTruth, ModelLoadError, PhysicsConfig, SimConfig,
@@ -274,6 +276,12 @@ class SimBridgeNode(Node):
         self.counts: Counter[str] = Counter()  # accepted/rejected commands, timeouts
         self.last_reject = ''
         self._last_step_wall = time.monotonic()
+        #: Where the real-time loop stopped (the policy's stale window is a few periods):
+        #: gaps between ticks over two periods, steps over one, and the collector's pauses
+        #: meanwhile; each logged with its time at the next diagnostics.
+        self.tick_gaps = GapMeter(2.0 * self.config.control_period)
+        self.slow_steps = GapMeter(self.config.control_period)
+        self.gc_pauses = GcPauses().install()
         #: wall time, sim time, counts and divergences at the last diagnostics message
         self._diag_mark: tuple[float, float, Counter[str], int] = (
             time.monotonic(), self.core.time, Counter(), 0)
@@ -319,8 +327,13 @@ class SimBridgeNode(Node):
         self._publish_state()
 
     def _on_realtime_tick(self) -> None:
-        if not self.paused:
-            self._step()
+        if self.paused:
+            self.tick_gaps.restart()
+            return
+        start = time.monotonic()
+        self.tick_gaps.tick(start)
+        self._step()
+        self.slow_steps.observe(end := time.monotonic(), end - start)
 
     def _on_lockstep_check(self) -> None:
         if self.paused or time.monotonic() - self._last_step_wall < self.lockstep_timeout:
@@ -452,6 +465,10 @@ class SimBridgeNode(Node):
             'periods_since_command': self.core.periods_since_command,
             'divergences': self.core.divergences,
             'last_reject': self.last_reject,
+            'tick_gaps_over_2_periods': self.tick_gaps.count,
+            'tick_gap_max_ms': round(self.tick_gaps.max_s * 1e3, 1),
+            'step_max_ms': round(self.slow_steps.max_s * 1e3, 1),
+            'gc_pauses': self.gc_pauses.summary(),
         }
         for key in ('accepted_effort', 'accepted_position', 'rejected_effort',
                     'rejected_position', 'rejected_push', 'lockstep_timeouts'):
@@ -462,6 +479,13 @@ class SimBridgeNode(Node):
                                         values, self._hardware_id)
 
     def _publish_diagnostics(self) -> None:
+        offset = time.time() - time.monotonic()
+        for name, meter in (('tick', self.tick_gaps), ('step', self.slow_steps)):
+            for gap in meter.unread():
+                self.get_logger().warning(
+                    f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
+                    f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s); gc '
+                    f'{self.gc_pauses.summary()}')
         self._diagnostics.publish([self.diagnostic_status()], stamp=self._stamp())
 
     def destroy_node(self) -> None:
@@ -472,6 +496,7 @@ class SimBridgeNode(Node):
                 self.get_logger().info(f'video written to {path}')
         except VideoUnavailableError as err:
             self.get_logger().error(f'video not written: {err}')
+        self.gc_pauses.remove()
         super().destroy_node()
 
 

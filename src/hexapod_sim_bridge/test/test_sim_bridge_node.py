@@ -2,6 +2,7 @@
 
 import math
 import re
+import time
 
 import numpy as np
 import pytest
@@ -229,6 +230,28 @@ def test_pause_service_freezes_the_realtime_timer(ros):
     assert bridge.core.steps == frozen
     ros.call(client, SetBool.Request(data=False))
     ros.spin_until(lambda: bridge.core.steps > frozen)
+
+
+def test_a_held_up_realtime_loop_is_measured_but_a_pause_is_not(ros):
+    """A stall of the real-time loop (here: nobody spins the executor for 0.3 s) shows as
+    a tick gap in the diagnostics; a pause on request is not a stall."""
+    bridge = ros.bridge(mode='realtime', diagnostics_period=0.1)
+    ros.spin_until(lambda: bridge.core.steps >= 3)
+    assert bridge.tick_gaps.count == 0
+    time.sleep(0.3)
+    ros.spin_until(lambda: bridge.tick_gaps.count >= 1)
+    assert bridge.tick_gaps.max_s >= 0.29
+    ros.spin_until(lambda: ros.received['/diagnostics'] and float(
+        status_values(latest_status(ros))['tick_gap_max_ms']) >= 290)
+    assert 'gen2' in status_values(latest_status(ros))['gc_pauses']
+    counted = bridge.tick_gaps.count
+    client = ros.probe.create_client(SetBool, 'sim_bridge/pause')
+    ros.call(client, SetBool.Request(data=True))
+    ros.spin_for(0.3)
+    ros.call(client, SetBool.Request(data=False))
+    stepped = bridge.core.steps
+    ros.spin_until(lambda: bridge.core.steps >= stepped + 5)
+    assert bridge.tick_gaps.count == counted
 
 
 def test_watchdog_trips_to_damping_in_lockstep_timeouts(ros):
