@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import pathlib
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import fields
 from typing import Any, Mapping, Sequence
 
@@ -281,6 +281,10 @@ class SimBridgeNode(Node):
         #: meanwhile; each logged with its time at the next diagnostics.
         self.tick_gaps = GapMeter(2.0 * self.config.control_period)
         self.slow_steps = GapMeter(self.config.control_period)
+        #: the latest slow steps' split: (start, physics wall, physics CPU, publish wall,
+        #: publish CPU) in s; CPU time well under wall time means the thread waited (the
+        #: scheduler, a lock), not that it computed
+        self.slow_step_parts: deque[tuple[float, ...]] = deque(maxlen=32)
         self.gc_pauses = GcPauses().install()
         #: wall time, sim time, counts and divergences at the last diagnostics message
         self._diag_mark: tuple[float, float, Counter[str], int] = (
@@ -322,18 +326,25 @@ class SimBridgeNode(Node):
     # --- stepping and publishing --------------------------------------------------------
 
     def _step(self) -> None:
+        """One control period and its messages; a step over one period is kept split into
+        physics and publish, wall and CPU time."""
+        start, cpu0 = time.monotonic(), time.thread_time()
         self.core.step_control_period()
-        self._last_step_wall = time.monotonic()
+        self._last_step_wall = stepped = time.monotonic()
+        cpu1 = time.thread_time()
         self._publish_state()
+        end = time.monotonic()
+        self.slow_steps.observe(end, end - start)
+        if end - start > self.config.control_period:
+            self.slow_step_parts.append((start, stepped - start, cpu1 - cpu0, end - stepped,
+                                         time.thread_time() - cpu1))
 
     def _on_realtime_tick(self) -> None:
         if self.paused:
             self.tick_gaps.restart()
             return
-        start = time.monotonic()
-        self.tick_gaps.tick(start)
+        self.tick_gaps.tick(time.monotonic())
         self._step()
-        self.slow_steps.observe(end := time.monotonic(), end - start)
 
     def _on_lockstep_check(self) -> None:
         if self.paused or time.monotonic() - self._last_step_wall < self.lockstep_timeout:
@@ -480,11 +491,15 @@ class SimBridgeNode(Node):
 
     def _publish_diagnostics(self) -> None:
         offset = time.time() - time.monotonic()
+        parts = {round(p[0], 6): p[1:] for p in self.slow_step_parts}
         for name, meter in (('tick', self.tick_gaps), ('step', self.slow_steps)):
             for gap in meter.unread():
+                split = parts.get(round(gap.start, 6)) if name == 'step' else None
+                detail = ('' if split is None else ': physics {:.1f} ms (CPU {:.1f}), publish '
+                          '{:.1f} ms (CPU {:.1f})'.format(*(v * 1e3 for v in split)))
                 self.get_logger().warning(
                     f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
-                    f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s); gc '
+                    f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s){detail}; gc '
                     f'{self.gc_pauses.summary()}')
         self._diagnostics.publish([self.diagnostic_status()], stamp=self._stamp())
 

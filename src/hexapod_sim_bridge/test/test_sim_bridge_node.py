@@ -244,6 +244,19 @@ def test_a_held_up_realtime_loop_is_measured_but_a_pause_is_not(ros):
     ros.spin_until(lambda: ros.received['/diagnostics'] and float(
         status_values(latest_status(ros))['tick_gap_max_ms']) >= 290)
     assert 'gen2' in status_values(latest_status(ros))['gc_pauses']
+    # A step that waits 60 ms inside the physics (asleep: no CPU) is split as such.
+    step = bridge.core.step_control_period
+
+    def waiting_step() -> None:
+        bridge.core.step_control_period = step
+        time.sleep(0.06)
+        step()
+    bridge.core.step_control_period = waiting_step
+    ros.spin_until(lambda: bridge.slow_step_parts and bridge.slow_step_parts[-1][1] >= 0.06)
+    _start, physics, physics_cpu, _publish, _publish_cpu = bridge.slow_step_parts[-1]
+    assert physics_cpu < physics - 0.05
+    stepped = bridge.core.steps  # the tick after it closes its gap
+    ros.spin_until(lambda: bridge.core.steps >= stepped + 3)
     counted = bridge.tick_gaps.count
     client = ros.probe.create_client(SetBool, 'sim_bridge/pause')
     ros.call(client, SetBool.Request(data=True))
