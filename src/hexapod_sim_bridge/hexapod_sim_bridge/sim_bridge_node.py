@@ -276,13 +276,15 @@ class SimBridgeNode(Node):
         self.counts: Counter[str] = Counter()  # accepted/rejected commands, timeouts
         self.last_reject = ''
         self._last_step_wall = time.monotonic()
+        self._publish_walls = (0.0, 0.0, 0.0)  # imu/data, joint_states, sim/odom (s)
         #: Where the real-time loop stopped (the policy's stale window is a few periods):
         #: gaps between ticks over two periods, steps over one, and the collector's pauses
         #: meanwhile; each logged with its time at the next diagnostics.
         self.tick_gaps = GapMeter(2.0 * self.config.control_period)
         self.slow_steps = GapMeter(self.config.control_period)
         #: the latest slow steps' split: (start, physics wall, physics CPU, publish wall,
-        #: publish CPU) in s; CPU time well under wall time means the thread waited (the
+        #: publish CPU, then the wall time of each publish: imu/data, joint_states,
+        #: sim/odom) in s; CPU time well under wall time means the thread waited (the
         #: scheduler, a lock), not that it computed
         self.slow_step_parts: deque[tuple[float, ...]] = deque(maxlen=32)
         self.gc_pauses = GcPauses().install()
@@ -337,7 +339,7 @@ class SimBridgeNode(Node):
         self.slow_steps.observe(end, end - start)
         if end - start > self.config.control_period:
             self.slow_step_parts.append((start, stepped - start, cpu1 - cpu0, end - stepped,
-                                         time.thread_time() - cpu1))
+                                         time.thread_time() - cpu1, *self._publish_walls))
 
     def _on_realtime_tick(self) -> None:
         if self.paused:
@@ -370,9 +372,14 @@ class SimBridgeNode(Node):
         msg.effort = joints.effort.tolist()
         # imu/data first: a controller that steps on joint_states then has both readings
         # of this instant (training builds its observation from one state).
-        self._pub_imu.publish(self._imu_msg(stamp))
+        imu, odom = self._imu_msg(stamp), self._odom_msg(stamp)
+        t0 = time.monotonic()
+        self._pub_imu.publish(imu)
+        t1 = time.monotonic()
         self._pub_joints.publish(msg)
-        self._pub_odom.publish(self._odom_msg(stamp))
+        t2 = time.monotonic()
+        self._pub_odom.publish(odom)
+        self._publish_walls = (t1 - t0, t2 - t1, time.monotonic() - t2)
 
     def _imu_msg(self, stamp: TimeMsg) -> Imu:
         reading = self.core.imu_reading()
@@ -496,7 +503,8 @@ class SimBridgeNode(Node):
             for gap in meter.unread():
                 split = parts.get(round(gap.start, 6)) if name == 'step' else None
                 detail = ('' if split is None else ': physics {:.1f} ms (CPU {:.1f}), publish '
-                          '{:.1f} ms (CPU {:.1f})'.format(*(v * 1e3 for v in split)))
+                          '{:.1f} ms (CPU {:.1f}; imu/data {:.1f}, joint_states {:.1f}, '
+                          'sim/odom {:.1f})'.format(*(v * 1e3 for v in split)))
                 self.get_logger().warning(
                     f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
                     f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s){detail}; gc '

@@ -253,7 +253,8 @@ def test_a_held_up_realtime_loop_is_measured_but_a_pause_is_not(ros):
         step()
     bridge.core.step_control_period = waiting_step
     ros.spin_until(lambda: bridge.slow_step_parts and bridge.slow_step_parts[-1][1] >= 0.06)
-    _start, physics, physics_cpu, _publish, _publish_cpu = bridge.slow_step_parts[-1]
+    _start, physics, physics_cpu = bridge.slow_step_parts[-1][:3]
+    assert len(bridge.slow_step_parts[-1]) == 8  # and the three publishes
     assert physics_cpu < physics - 0.05
     stepped = bridge.core.steps  # the tick after it closes its gap
     ros.spin_until(lambda: bridge.core.steps >= stepped + 3)
