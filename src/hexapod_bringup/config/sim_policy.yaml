@@ -8,6 +8,12 @@ nodes:
     # policy_node applies the servo's torque-speed envelope once per control period,
     # as training does; the bridge must not apply it a second time per physics step.
     overrides: {torque_speed_envelope: false}
+    # Real time where permitted (CAP_SYS_NICE or an RLIMIT_RTPRIO; else logged, normal
+    # scheduling). Every thread of the process, Fast DDS's too: with one busy core the
+    # bridge's publish waited up to 229 ms (1.1 waits over 15 ms per 30 s run, CPU idle:
+    # its asynchronous DDS writer thread was starved) and tripped the policy in 1 run of
+    # 20; at SCHED_FIFO none in 8 runs (hexapod_sim_bridge/README.md, "Real time").
+    realtime: priority=85,gc=freeze
   - name: policy_node
     package: hexapod_policy
     executable: policy_node
@@ -24,3 +30,4 @@ nodes:
     # few hundred ms, and a policy that took over at the first sample went safe at once.
     overrides: {autostart: true, autostart_steady_s: 1.0, loop_trigger: joint_states,
                 stale_periods: 5.0}
+    realtime: priority=80,gc=freeze
