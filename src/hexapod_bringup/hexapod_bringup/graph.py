@@ -227,6 +227,19 @@ class _Running:
     respawns: int = 0
 
 
+#: The simulator parameter and value that make a graph step as fast as its controller
+#: answers (``hexapod_sim_bridge``'s ``mode``), instead of on the wall clock.
+LOCKSTEP = ('mode', 'lockstep')
+
+
+def free_running(graph: GraphSpec, node_overrides: Mapping[str, Mapping[str, Any]]) -> bool:
+    """Whether a node of ``graph`` runs in lockstep (its file's or the run's overrides):
+    then no node sleeps between periods, and their ``realtime:`` settings do not apply."""
+    key, value = LOCKSTEP
+    return any({**node.overrides, **node_overrides.get(node.name, {})}.get(key) == value
+               for node in graph.nodes)
+
+
 class GraphRunner:
     """Runs the nodes of a graph as child processes and supervises them.
 
@@ -251,6 +264,11 @@ class GraphRunner:
         unknown = set(self.node_overrides) - {n.name for n in graph.nodes}
         if unknown:
             raise GraphError(f'overrides for nodes not in graph {graph.name}: {sorted(unknown)}')
+        if free_running(graph, self.node_overrides) and any(n.realtime for n in graph.nodes):
+            LOG.info('%s steps in lockstep: its nodes run at normal priority (a free-running '
+                     'loop at SCHED_FIFO would starve every other process)', graph.name)
+            self.graph = dataclasses.replace(graph, nodes=tuple(
+                dataclasses.replace(n, realtime='') for n in graph.nodes))
         self.log_dir = log_dir
         self._clock = clock
         self._running: dict[str, _Running] = {}

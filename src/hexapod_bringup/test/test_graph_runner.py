@@ -1,5 +1,6 @@
 """GraphRunner with real node processes: start, supervise, stop cleanly, report a death."""
 
+import dataclasses
 import os
 import signal
 import time
@@ -97,3 +98,19 @@ def test_kernel_workers_run_real_time_while_the_graph_runs_and_normal_after(tmp_
         except ProcessLookupError:
             pass
     assert set(after) <= {os.SCHED_OTHER}
+
+
+def test_a_lockstep_run_drops_the_graphs_real_time_settings() -> None:
+    """The sim graphs ask for SCHED_FIFO for their real-time runs; stepped in lockstep the
+    bridge and its controller never sleep, so at SCHED_FIFO they would starve everything
+    else on the machine (the test's own subscribers lost two thirds of their samples)."""
+    graph = load_graph('sim_policy')
+    assert {n.name: n.realtime for n in graph.nodes} == {
+        'sim_bridge': 'priority=85,gc=freeze', 'policy_node': 'priority=80,gc=freeze'}
+    assert GraphRunner(graph).graph.nodes == graph.nodes
+    lockstep = GraphRunner(graph, node_overrides={'sim_bridge': {'mode': 'lockstep'}})
+    assert [n.realtime for n in lockstep.graph.nodes] == ['', '']
+    assert [dataclasses.replace(n, realtime='x') for n in lockstep.graph.nodes] == \
+        [dataclasses.replace(n, realtime='x') for n in graph.nodes]  # nothing else changed
+    realtime = GraphRunner(graph, node_overrides={'sim_bridge': {'mode': 'realtime'}})
+    assert realtime.graph.nodes == graph.nodes
