@@ -24,6 +24,7 @@ import sys
 import time
 from typing import Any, Sequence
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -103,6 +104,13 @@ def offered_qos(endpoint_qos: Any) -> Qos:
                    endpoint_qos.avoid_ros_namespace_conventions))
 
 
+#: Period of the recorder's steady-clock tick (s), and the gap between two ticks that means
+#: the process itself was held up (SIGSTOP, a starved machine; or ``drain_lag`` where that
+#: is longer): then it counts as lagged.
+HELD_UP_TICK_S = 0.05
+HELD_UP_S = 0.25
+
+
 class RecorderNode(Node):
     """The recorder; see the module docstring."""
 
@@ -140,6 +148,11 @@ class RecorderNode(Node):
                 self._subscribe(topic, known)
         self.create_timer(p['discovery_period'], self._discover)
         self.create_timer(1.0, self._publish_diagnostics)
+        # A recorder that was itself held up (stopped, starved) lagged too, though no
+        # message may have reached it late yet: its steady-clock tick says so.
+        self._tick_at = time.monotonic()
+        self.create_timer(HELD_UP_TICK_S, self._tick,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {sorted(self._wanted.values())} to {output}')
 
     # --- subscriptions -----------------------------------------------------------------
@@ -197,6 +210,12 @@ class RecorderNode(Node):
             self._late_at = time.monotonic()
         self.writer.offer(self._topic_info(topic, known), bytes(data), now, known.reliable,
                           publish_ns=sent)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if now - self._tick_at > max(HELD_UP_S, self._drain_lag_ns / 1e9):
+            self._late_at = now
+        self._tick_at = now
 
     # --- status and shutdown -----------------------------------------------------------
     def still_receiving(self, now: float | None = None) -> bool:

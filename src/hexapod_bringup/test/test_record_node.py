@@ -175,20 +175,22 @@ def test_round_trip_of_every_recorded_type(tmp_path: pathlib.Path):
         rig.close()
     sent_before = time.time_ns()
     expected = {rig.name(t): m for t, (m, _q) in samples.items()}
-    seen: dict[str, Any] = {}
+    # Every message per topic: /diagnostics also carries the recorder's own status, which
+    # a loaded machine may record before the test's message.
+    seen: dict[str, list[Any]] = {}
     with AnyReader([bag]) as reader:
         for conn, _stamp, raw in reader.messages():
             back = deserialize_message(raw, message_class(conn.msgtype))
-            if conn.topic in expected and conn.topic not in seen:
-                seen[conn.topic] = back
+            if conn.topic in expected:
+                seen.setdefault(conn.topic, []).append(back)
                 decoded = reader.deserialize(raw, conn.msgtype)  # rosbags' own CDR decoder
                 assert decoded.__msgtype__ == conn.msgtype
             if conn.topic == '/rosout' and back.name.endswith('publisher'):
                 assert back.msg == 'a line for /rosout'
-                seen['/rosout'] = back
+                seen['/rosout'] = [back]
     assert '/rosout' in seen
     for topic, msg in expected.items():
-        assert seen[topic] == msg, topic
+        assert msg in seen.get(topic, []), (topic, seen.get(topic))
     with open(_mcap_file(bag), 'rb') as stream:
         decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()])
                        .iter_decoded_messages())
@@ -341,6 +343,27 @@ def test_a_stopping_recorder_waits_for_resends_only_after_it_lagged(tmp_path: pa
             rig.close()
     assert results[0.0] == [True, True, False, False, False]
     assert results[0.4] == [True, True, True, True, False]
+
+
+def test_a_recorder_that_was_itself_held_up_waits_for_resends(tmp_path: pathlib.Path):
+    """A recorder whose process stood still (here: nobody spun it for 0.6 s) lagged too,
+    though no message reached it late: it waits ``drain_resend`` on the stop signal; one
+    that kept spinning does not."""
+    results = {}
+    for held_s in (0.0, 0.6):
+        rig = Rig(tmp_path / f'held{held_s}', ['cmd_vel'], drain_lag=5.0 if held_s == 0.0
+                  else 0.02, drain_quiet=0.3, drain_resend=3.5, drain_timeout=4.0)
+        try:
+            rig.pause()
+            time.sleep(held_s)
+            ticks = rig.recorder._tick_at
+            rig.spin_until(lambda: rig.recorder._tick_at > ticks + 0.1, 'two ticks')
+            t = time.monotonic()
+            results[held_s] = [rig.recorder.still_receiving(t + dt) for dt in (0.0, 0.5, 3.6)]
+        finally:
+            rig.close()
+    assert results[0.0] == [True, False, False]
+    assert results[0.6] == [True, True, False]
 
 
 def test_sigkill_leaves_a_readable_file(tmp_path: pathlib.Path):
