@@ -329,6 +329,9 @@ class GraphRunner:
                 LOG.warning('kernel workers stay at normal priority: %s', boost.refused)
 
         apply()
+        if not boost.found:
+            LOG.warning('kernel workers stay at normal priority: none visible in /proc '
+                        '(a PID namespace without the kernel threads?)')
         LOG.info('kernel workers: %d at SCHED_FIFO %d while the graph runs',
                  len(boost.boosted), priority)
 

@@ -1,11 +1,13 @@
 """GraphRunner with real node processes: start, supervise, stop cleanly, report a death."""
 
 import dataclasses
+import logging
 import os
 import signal
 import time
 
-from hexapod_bringup.graph import GraphRunner, load_graph, parse_graph
+from hexapod_bringup.graph import GraphRunner, LOG, load_graph, parse_graph
+import pytest
 
 
 def wait_for(predicate, limit_s: float) -> bool:
@@ -68,9 +70,11 @@ def test_a_nodes_realtime_entry_reaches_its_process(tmp_path) -> None:
     assert codes == {'rtmg_node': 0}
 
 
-def test_kernel_workers_run_real_time_while_the_graph_runs_and_normal_after(tmp_path) -> None:
+def test_kernel_workers_run_real_time_while_the_graph_runs_and_normal_after(
+        tmp_path, caplog) -> None:
     """``kernel_worker_priority`` (robot.yaml, hil.yaml): the kernel's unbound workers are at
     SCHED_FIFO while the graph runs (or the refusal is logged) and back to normal after."""
+    caplog.set_level(logging.WARNING, logger=LOG.name)
     graph = parse_graph({'name': 'kw', 'kernel_worker_priority': 1, 'nodes': [
         {'name': 'rtmg_node', 'package': 'hexapod_rtmg', 'executable': 'rtmg_node'}]})
     runner = GraphRunner(graph, log_dir=tmp_path)
@@ -90,6 +94,9 @@ def test_kernel_workers_run_real_time_while_the_graph_runs_and_normal_after(tmp_
     assert runner.kernel_worker_boost is None
     if boost.refused and not raised:
         return  # no CAP_SYS_NICE: said in the log, the graph ran on
+    if not boost.found:
+        assert 'none visible in /proc' in caplog.text
+        pytest.skip('no kernel workers in this PID namespace (said in the log)')
     assert raised and set(during.values()) == {os.SCHED_FIFO}
     after = []
     for pid in raised:

@@ -276,11 +276,15 @@ class KernelWorkerBoost:
         self.boosted: set[int] = set()
         #: why a boost was refused ('' while none was)
         self.refused = ''
+        #: how many workers the last :meth:`apply` found (0 where /proc shows no kernel
+        #: threads, as in a container's own PID namespace)
+        self.found = 0
 
     def apply(self) -> list[int]:
         """Raise every worker still at normal scheduling; returns the PIDs raised now."""
         raised = []
         workers = unbound_kernel_workers(self._proc)
+        self.found = len(workers)
         self.boosted &= set(workers)  # retired ones (their PIDs may come back as others)
         for pid in workers:
             if pid in self.boosted:

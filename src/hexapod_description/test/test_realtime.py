@@ -163,7 +163,7 @@ def test_only_the_unbound_kernel_workers_are_raised_and_put_back(tmp_path) -> No
                            13: os.SCHED_OTHER, 14: os.SCHED_FIFO, 15: os.SCHED_OTHER})
     assert unbound_kernel_workers(proc) == [10, 11, 14]
     boost = KernelWorkerBoost(1, proc, sched.set, sched.get)
-    assert boost.apply() == [10, 11]
+    assert boost.apply() == [10, 11] and boost.found == 3
     assert sched.priorities == {10: 1, 11: 1} and sched.policies[14] == os.SCHED_FIFO
     assert boost.apply() == []  # nothing new
     (proc / '16').mkdir()
@@ -183,6 +183,14 @@ def test_a_refused_boost_is_said_and_the_rest_go_on(tmp_path) -> None:
     boost = KernelWorkerBoost(1, proc, sched.set, sched.get)
     assert boost.apply() == [21]
     assert 'kernel worker 20' in boost.refused and 'not permitted' in boost.refused
+
+
+def test_a_proc_without_kernel_threads_is_counted_as_none_found(tmp_path) -> None:
+    """A container's PID namespace shows no kthreadd children: nothing raised, found 0."""
+    proc = _fake_proc(tmp_path, {1: ('sh', 0), 7: ('python', 1)})
+    sched = FakeScheduler({1: os.SCHED_OTHER, 7: os.SCHED_OTHER})
+    boost = KernelWorkerBoost(1, proc, sched.set, sched.get)
+    assert boost.apply() == [] and boost.found == 0 and not boost.refused
 
 
 @pytest.mark.parametrize('priority', [0, 100])
