@@ -85,6 +85,10 @@ class TerrainConfig:
     their commanded distance and down when they fall."""
     seed: int = 0
     """Seed of the heightfield."""
+    stair_share: float = 0.5
+    """Share of a ``'mixed'`` level's tiles that are stairs, spread evenly over its columns
+    (0.5: every other one). Every stair tile is climbed (its robots spawn on the landing at
+    the bottom), so this is the share of robots that learn the ascent."""
     initial_level_max: int = 0
     """Robots start on a level drawn uniformly from 0 to this (clipped to the highest):
     a stage that starts from another stage's weights on the same terrain starts where that

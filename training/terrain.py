@@ -2,8 +2,8 @@
 
 A curriculum terrain is a grid of ``levels x columns`` square tiles. Row ``l`` holds
 difficulty level ``l``: bumps whose peak-to-valley height grows linearly over
-``TerrainConfig.rough_height`` (one heightfield), and, for ``kind='mixed'``, every other
-column pyramid stairs whose rise grows the same way. Every tile is flat at z = 0 around
+``TerrainConfig.rough_height`` (one heightfield), and, for ``kind='mixed'``, a share of the
+columns (``TerrainConfig.stair_share``) pyramid stairs whose rise grows the same way. Every tile is flat at z = 0 around
 its centre, where its robots spawn, so walking out of a stair tile climbs.
 
 The stairs are box geoms with vertical risers, as in the evaluation courses: on the
@@ -100,7 +100,11 @@ def stair_boxes(center: np.ndarray, rise: float) -> list[tuple[np.ndarray, np.nd
 
 
 def _is_stairs(column: int, config: TerrainConfig) -> bool:
-    return config.kind == 'mixed' and column % 2 == 1
+    """Whether a ``'mixed'`` level's ``column`` is stairs: the integer part of
+    ``(column + 1) x stair_share`` steps up there, so the stairs spread evenly (for 0.5,
+    columns 1 and 3 of 4)."""
+    share = config.stair_share
+    return config.kind == 'mixed' and int((column + 1) * share) > int(column * share)
 
 
 def _stair_rise(level: int, levels: int) -> float:

@@ -161,6 +161,19 @@ def test_the_env_counts_its_physics_time_for_the_in_run_ceiling() -> None:
     assert env.physics_s > before
 
 
+@pytest.mark.parametrize('share, stairs', [(0.5, [1, 3]), (0.75, [1, 2, 3]), (0.25, [3]),
+                                           (0.0, [])])
+def test_the_stair_share_picks_evenly_spread_stair_columns(share: float, stairs: list) -> None:
+    """``stair_share`` of each level's columns carry stair boxes, and only those."""
+    from training.terrain import COLUMNS, build_terrain
+
+    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=share))
+    names = [mujoco.mj_id2name(terrain.model, mujoco.mjtObj.mjOBJ_GEOM, g)
+             for g in range(terrain.model.ngeom)]
+    columns = sorted({int(n.split('_')[2]) for n in names if n and n.startswith('stairs_1_')})
+    assert columns == stairs and COLUMNS == 4
+
+
 def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() -> None:
     """Stair tiles are box geoms, as the evaluation courses are (a heightfield riser is a
     5 cm ramp); the elevation grid that the height reward reads agrees with them."""
