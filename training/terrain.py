@@ -3,8 +3,9 @@
 A curriculum terrain is a grid of ``levels x columns`` square tiles. Row ``l`` holds
 difficulty level ``l``: bumps whose peak-to-valley height grows linearly over
 ``TerrainConfig.rough_height`` (one heightfield), and, for ``kind='mixed'``, a share of the
-columns (``TerrainConfig.stair_share``) pyramid stairs whose rise grows the same way. Every tile is flat at z = 0 around
-its centre, where its robots spawn, so walking out of a stair tile climbs.
+columns (``TerrainConfig.stair_share``) pyramid stairs whose rise grows the same way.
+Every tile is flat at z = 0 around its centre, where its robots spawn, so walking out of a
+stair tile climbs.
 
 The stairs are box geoms with vertical risers, as in the evaluation courses: on the
 heightfield (5 cm per sample) a riser was a 5 cm ramp that a foot slid up, and the first
