@@ -89,6 +89,11 @@ class Rig:
     def received(self) -> int:
         return self.recorder.writer.totals().received
 
+    def handled(self) -> int:
+        """Messages the writer thread is done with (written or dropped)."""
+        totals = self.recorder.writer.totals()
+        return totals.written + totals.dropped
+
     def rosout_lines(self) -> list[Any]:
         """The /rosout messages the recorder has taken so far, decoded."""
         return [deserialize_message(data, Log) for data in list(self._rosout)]
@@ -213,7 +218,13 @@ STEPS = 3000  # 60 s of sim time at 50 Hz
 
 
 def test_sixty_seconds_at_fifty_hz_recorded_plus_dropped_equals_published(tmp_path):
-    """3000 sim steps of six topics, as fast as the recorder takes them (10 steps in flight)."""
+    """3000 sim steps of six topics, as fast as the recorder writes them (10 steps in flight).
+
+    Paced on the writer, not on receipt: paced on receipt, the executor took messages
+    faster than the bag writer (a thread of the same process) wrote them while another
+    process kept one core busy, and the 5000-message queue filled (session 16, 72 of 3000
+    reliable messages dropped), which is the queue doing its job, not a lost message.
+    """
     bag = tmp_path / 'bag'
     rig = Rig(bag, list(FIFTY_HZ_TOPICS))
     published = {t: 0 for t in FIFTY_HZ_TOPICS}
@@ -232,7 +243,7 @@ def test_sixty_seconds_at_fifty_hz_recorded_plus_dropped_equals_published(tmp_pa
             published_total = (step + 1) * len(FIFTY_HZ_TOPICS)
             for topic in published:
                 published[topic] += 1
-            wait_for(lambda: rig.received() >= published_total - 10 * len(FIFTY_HZ_TOPICS),
+            wait_for(lambda: rig.handled() >= published_total - 10 * len(FIFTY_HZ_TOPICS),
                      what=f'the recorder at step {step}')
         # Every message, not "nearly all, then a pause": the counts below are exact, and a
         # recorder that falls behind on a loaded host takes its time with the last ones.
