@@ -17,10 +17,12 @@ import threading
 
 @dataclasses.dataclass(frozen=True)
 class Gap:
-    """One gap: it ended at ``end`` (the caller's clock, s) and lasted ``length`` s."""
+    """One gap: it ended at ``end`` (the caller's clock, s) and lasted ``length`` s;
+    ``detail`` is what the caller measured of it (e.g. how a slow step split)."""
 
     end: float
     length: float
+    detail: tuple[float, ...] = ()
 
     @property
     def start(self) -> float:
@@ -51,12 +53,13 @@ class GapMeter:
         self.observe(now, gap)
         return gap
 
-    def observe(self, end: float, length: float) -> None:
-        """Note a span measured elsewhere (a step that took ``length`` s, ending at ``end``)."""
+    def observe(self, end: float, length: float, detail: tuple[float, ...] = ()) -> None:
+        """Note a span measured elsewhere (a step that took ``length`` s, ending at ``end``),
+        with ``detail`` kept beside it when it is over the threshold."""
         if length > self.max_s:
             self.max_s = length
         if length > self.threshold_s:
-            event = Gap(end, length)
+            event = Gap(end, length, detail)
             with self._lock:
                 self.count += 1
                 self._recent.append(event)

@@ -43,6 +43,9 @@ def test_observe_takes_spans_measured_elsewhere_and_the_history_is_bounded() -> 
     assert meter.count == 5
     assert [g.end for g in meter.recent()] == [2.0, 3.0, 4.0]
     assert meter.max_s == pytest.approx(0.024)
+    meter.observe(5.0, 0.05, (0.04, 0.01))
+    meter.observe(6.0, 0.005, (9.0,))  # under the threshold: neither it nor its detail
+    assert meter.recent()[-1].detail == (0.04, 0.01) and meter.recent()[-1].end == 5.0
 
 
 def test_a_threshold_that_is_not_positive_is_refused() -> None:

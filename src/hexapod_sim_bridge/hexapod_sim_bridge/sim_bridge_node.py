@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import pathlib
 import time
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import fields
 from typing import Any, Mapping, Sequence
 
@@ -281,12 +281,11 @@ class SimBridgeNode(Node):
         #: gaps between ticks over two periods, steps over one, and the collector's pauses
         #: meanwhile; each logged with its time at the next diagnostics.
         self.tick_gaps = GapMeter(2.0 * self.config.control_period)
-        self.slow_steps = GapMeter(self.config.control_period)
-        #: the latest slow steps' split: (start, physics wall, physics CPU, publish wall,
+        #: a slow step's ``detail`` is its split: (physics wall, physics CPU, publish wall,
         #: publish CPU, then the wall time of each publish: imu/data, joint_states,
         #: sim/odom) in s; CPU time well under wall time means the thread waited (the
         #: scheduler, a lock), not that it computed
-        self.slow_step_parts: deque[tuple[float, ...]] = deque(maxlen=32)
+        self.slow_steps = GapMeter(self.config.control_period)
         self.gc_pauses = GcPauses().install()
         #: wall time, sim time, counts and divergences at the last diagnostics message
         self._diag_mark: tuple[float, float, Counter[str], int] = (
@@ -336,10 +335,11 @@ class SimBridgeNode(Node):
         cpu1 = time.thread_time()
         self._publish_state()
         end = time.monotonic()
-        self.slow_steps.observe(end, end - start)
+        split: tuple[float, ...] = ()
         if end - start > self.config.control_period:
-            self.slow_step_parts.append((start, stepped - start, cpu1 - cpu0, end - stepped,
-                                         time.thread_time() - cpu1, *self._publish_walls))
+            split = (stepped - start, cpu1 - cpu0, end - stepped, time.thread_time() - cpu1,
+                     *self._publish_walls)
+        self.slow_steps.observe(end, end - start, split)
 
     def _on_realtime_tick(self) -> None:
         if self.paused:
@@ -498,13 +498,11 @@ class SimBridgeNode(Node):
 
     def _publish_diagnostics(self) -> None:
         offset = time.time() - time.monotonic()
-        parts = {round(p[0], 6): p[1:] for p in self.slow_step_parts}
         for name, meter in (('tick', self.tick_gaps), ('step', self.slow_steps)):
             for gap in meter.unread():
-                split = parts.get(round(gap.start, 6)) if name == 'step' else None
-                detail = ('' if split is None else ': physics {:.1f} ms (CPU {:.1f}), publish '
+                detail = ('' if not gap.detail else ': physics {:.1f} ms (CPU {:.1f}), publish '
                           '{:.1f} ms (CPU {:.1f}; imu/data {:.1f}, joint_states {:.1f}, '
-                          'sim/odom {:.1f})'.format(*(v * 1e3 for v in split)))
+                          'sim/odom {:.1f})'.format(*(v * 1e3 for v in gap.detail)))
                 self.get_logger().warning(
                     f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
                     f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s){detail}; gc '

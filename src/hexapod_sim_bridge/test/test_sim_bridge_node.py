@@ -252,9 +252,11 @@ def test_a_held_up_realtime_loop_is_measured_but_a_pause_is_not(ros):
         time.sleep(0.06)
         step()
     bridge.core.step_control_period = waiting_step
-    ros.spin_until(lambda: bridge.slow_step_parts and bridge.slow_step_parts[-1][1] >= 0.06)
-    _start, physics, physics_cpu = bridge.slow_step_parts[-1][:3]
-    assert len(bridge.slow_step_parts[-1]) == 8  # and the three publishes
+    ros.spin_until(lambda: bridge.slow_steps.recent()
+                   and bridge.slow_steps.recent()[-1].detail[0] >= 0.06)
+    split = bridge.slow_steps.recent()[-1].detail
+    physics, physics_cpu = split[:2]
+    assert len(split) == 7  # and the three publishes
     assert physics_cpu < physics - 0.05
     stepped = bridge.core.steps  # the tick after it closes its gap
     ros.spin_until(lambda: bridge.core.steps >= stepped + 3)
