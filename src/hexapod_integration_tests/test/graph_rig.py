@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import pathlib
 import time
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import rclpy
@@ -98,3 +98,20 @@ def spin_until(probe: Probe, runner: GraphRunner, done: Callable[[], bool],
         assert time.monotonic() < deadline, \
             f'no {what} within {limit_s} s; last policy statuses: ' \
             f'{[m for _t, m in probe.policy_status[-5:]]}'
+
+
+def speeds_as_sent(rec: Any, profile: Any) -> list[np.ndarray]:
+    """Per segment, the mean measured (vx, vy, wz) over the samples during which the
+    operator had sent that segment's command, from two gait cycles after it first did
+    (as ``segment_speeds`` skips them after the profile's own switch)."""
+    from hexapod_bringup.scenario import GAIT_CYCLE_S
+
+    t, cmd, vel = np.array(rec.t), np.array(rec.cmd), np.array(rec.vel)[:, :3]
+    out = []
+    for segment in profile:
+        sent = np.all(np.isclose(cmd, (segment.vx, segment.vy, segment.wz)), axis=1)
+        assert sent.any(), f'the operator never sent {segment.name}'
+        window = sent & (t >= t[np.argmax(sent)] + 2.0 * GAIT_CYCLE_S)
+        assert window.sum() > 50, f'{segment.name}: {window.sum()} samples'
+        out.append(vel[window].mean(axis=0))
+    return out

@@ -9,7 +9,7 @@ import pytest
 import rclpy
 from std_srvs.srv import Trigger
 
-from graph_rig import running_graph, spin_until, standing_policy
+from graph_rig import running_graph, speeds_as_sent, spin_until, standing_policy
 from hexapod_description.constants import SERVO_STALL_TORQUE
 from hexapod_policy.testing import linear_model, nan_model, save_model, with_metadata
 
@@ -182,20 +182,3 @@ def test_the_shipped_policy_walks_through_ros_as_in_the_no_ros_reference(tmp_pat
         np.testing.assert_allclose(ros, ref['measured'], atol=0.015,
                                    err_msg=f"{segment.name}; controller states {rec.events}")
     assert ros_speeds[0][0] > 0.03  # it does walk
-
-
-def speeds_as_sent(rec, profile) -> list[np.ndarray]:
-    """Per segment, the mean measured (vx, vy, wz) over the samples during which the
-    operator had sent that segment's command, from two gait cycles after it first did
-    (as ``segment_speeds`` skips them after the profile's own switch)."""
-    from hexapod_bringup.scenario import GAIT_CYCLE_S
-
-    t, cmd, vel = np.array(rec.t), np.array(rec.cmd), np.array(rec.vel)[:, :3]
-    out = []
-    for segment in profile:
-        sent = np.all(np.isclose(cmd, (segment.vx, segment.vy, segment.wz)), axis=1)
-        assert sent.any(), f'the operator never sent {segment.name}'
-        window = sent & (t >= t[np.argmax(sent)] + 2.0 * GAIT_CYCLE_S)
-        assert window.sum() > 50, f'{segment.name}: {window.sum()} samples'
-        out.append(vel[window].mean(axis=0))
-    return out
