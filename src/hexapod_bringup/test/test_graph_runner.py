@@ -6,8 +6,9 @@ import os
 import signal
 import time
 
-from hexapod_bringup.graph import GraphRunner, LOG, load_graph, parse_graph
 import pytest
+
+from hexapod_bringup.graph import GraphRunner, LOG, load_graph, parse_graph
 
 
 def wait_for(predicate, limit_s: float) -> bool:

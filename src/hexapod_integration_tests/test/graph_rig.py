@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import pathlib
 import time
-from typing import Any, Callable, Iterator
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import rclpy
@@ -15,6 +15,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from hexapod_bringup.graph import GraphRunner, load_graph
+from hexapod_bringup.scenario import GAIT_CYCLE_S, Recording, Segment
 from hexapod_policy.observation import SLICE_JOINT_POS, SLICE_JOINT_VEL, DEFAULT_SPEC
 from hexapod_policy.testing import linear_model, save_model
 
@@ -100,12 +101,10 @@ def spin_until(probe: Probe, runner: GraphRunner, done: Callable[[], bool],
             f'{[m for _t, m in probe.policy_status[-5:]]}'
 
 
-def speeds_as_sent(rec: Any, profile: Any) -> list[np.ndarray]:
+def speeds_as_sent(rec: Recording, profile: Sequence[Segment]) -> list[np.ndarray]:
     """Per segment, the mean measured (vx, vy, wz) over the samples during which the
     operator had sent that segment's command, from two gait cycles after it first did
     (as ``segment_speeds`` skips them after the profile's own switch)."""
-    from hexapod_bringup.scenario import GAIT_CYCLE_S
-
     t, cmd, vel = np.array(rec.t), np.array(rec.cmd), np.array(rec.vel)[:, :3]
     out = []
     for segment in profile:
