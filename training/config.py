@@ -196,8 +196,11 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: 20 descents; v6m put -0.3 into stage 2 itself, with 20 % small commands: it descended
 #: 2 of 20: the rate penalty seems to keep the robot from pitching down a step;
 #: training/README.md.)
+#: Policy v6v: ``foot_landing`` against the touchdown jolt, the calm of the ascent sought
+#: in the feet instead of the torso's rates.
 STAGE3_REWARDS: Mapping[str, float] = {
-    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5}
+    **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
+    'foot_landing': -2.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,6 +227,9 @@ class RewardConfig:
     """``exp(-sum |p_foot - p_imit|^2 / sigma)`` over the six feet (body frame, m^2)."""
     clearance_target: float = 0.05
     """Height (m) under which a moving foot is penalised by ``foot_clearance``."""
+    landing_height: float = 0.02
+    """Height (m) under which a sinking foot is penalised by ``foot_landing`` (the last
+    centimetres before touchdown)."""
     scale_by_dt: bool = True
     """Multiply every term by the control period, as legged_gym and Playground do, so
     returns do not depend on the control rate."""
@@ -378,10 +384,15 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # 60 mm course), v6e spread over all six and stalled on 4 of 13 ascents (36 mm).
     # (v6i added a 0-25 ms action latency here, for the robot graph's ~25 ms: less
     # overshoot at 20 ms, but no stair ascent at all; training/README.md.)
+    # Policy v6r: lateral commands up to 0.14 m/s, so the 0.1 m/s grid point lies inside
+    # what the calibration map may ask for; v6t: three stair tiles in four (v6r's half
+    # climbed at 0.118 m/s, shakier than the baseline).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
-            stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3))
+            stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
+            vy_range=(-0.14, 0.14)),
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
+                                    stair_share=0.75))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
@@ -396,7 +407,7 @@ def default_config(smoke: bool = False) -> TrainConfig:
         stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5)
     # Policy v6f: the command map of training.calibrate in front of the last stage's
     # network (every v6 policy walks small commands with a steady shortfall).
-    calibration = CalibrationConfig(enabled=True)
+    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5))
     if smoke:
         calibration = dataclasses.replace(calibration, vx_levels=(0.1,), vy_levels=(0.05,),
                                           wz_levels=(0.3,), iterations=1, robots=1,
@@ -408,6 +419,7 @@ def default_config(smoke: bool = False) -> TrainConfig:
                                                        lin_vel_sigma=STAGE2_LIN_VEL_SIGMA),
                     stage2_ppo, init_from='stage1'),
         StageConfig('stage3', stage3_env, RewardConfig(weights=dict(STAGE3_REWARDS),
-                                                       lin_vel_sigma=STAGE2_LIN_VEL_SIGMA),
+                                                       lin_vel_sigma=STAGE2_LIN_VEL_SIGMA,
+                                                       clearance_target=0.065),
                     stage3_ppo, init_from='stage2'),
     ), run_dir='runs/smoke' if smoke else 'runs/train')

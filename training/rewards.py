@@ -140,6 +140,14 @@ def foot_clearance(s: RewardState, c: RewardConfig) -> np.ndarray:
     return np.sum(speed * deficit, axis=1)
 
 
+def foot_landing(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """sum over feet lower than ``landing_height`` of min(v_foot_z, 0)^2 (world frame): a
+    foot that comes down fast jolts the torso when it lands, on a stair tread above all."""
+    sinking = np.minimum(s.foot_vel_world[:, :, 2], 0.0)
+    near = s.foot_clearance < c.landing_height
+    return np.sum(np.square(sinking) * near, axis=1)
+
+
 #: Every term by name: the keys of the weight tables in training.config.
 TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
     f.__name__: f for f in (
@@ -147,7 +155,7 @@ TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
         orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
         action_smoothing_2nd, vertical_velocity, base_angular_velocity, torque,
-        joint_motion, foot_slip, foot_clearance)}
+        joint_motion, foot_slip, foot_clearance, foot_landing)}
 
 
 def check_weights(config: RewardConfig) -> None:

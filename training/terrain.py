@@ -129,6 +129,8 @@ def build_terrain(config: TerrainConfig) -> Terrain:
         return Terrain(load_model('flat'), 1, 1, None, np.zeros(2))
     if config.kind not in ('rough', 'mixed'):
         raise ValueError(f"terrain kind must be 'flat', 'rough' or 'mixed', got {config.kind!r}")
+    if not 0.0 <= config.stair_share <= 1.0:
+        raise ValueError(f'stair_share must be in [0, 1], got {config.stair_share}')
     levels = config.curriculum_levels
     n = int(round(TILE_SIZE / RESOLUTION))
     rows = [np.concatenate([_tile(lv, levels, c, config, n) for c in range(COLUMNS)], axis=1)

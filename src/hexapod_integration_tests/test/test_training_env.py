@@ -174,6 +174,14 @@ def test_the_stair_share_picks_evenly_spread_stair_columns(share: float, stairs:
     assert columns == stairs and COLUMNS == 4
 
 
+@pytest.mark.parametrize('share', [-0.1, 1.5])
+def test_a_stair_share_outside_zero_to_one_is_refused(share: float) -> None:
+    from training.terrain import build_terrain
+
+    with pytest.raises(ValueError, match='stair_share'):
+        build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=share))
+
+
 def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() -> None:
     """Stair tiles are box geoms, as the evaluation courses are (a heightfield riser is a
     5 cm ramp); the elevation grid that the height reward reads agrees with them."""

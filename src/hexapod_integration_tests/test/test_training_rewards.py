@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from training.config import STAGE1_REWARDS, STAGE2_REWARDS, RewardConfig
+from training.config import STAGE1_REWARDS, STAGE2_REWARDS, STAGE3_REWARDS, RewardConfig
 from training.env import decap_decay
 from training.rewards import TERMS, RewardState, check_weights, compute_rewards
 
@@ -77,8 +77,8 @@ def test_regularisers() -> None:
 
 
 def test_weights_signs_and_dt_scaling() -> None:
-    # every term is weighted in one stage or the other (foot clearance only in stage 2)
-    assert set(STAGE1_REWARDS) | set(STAGE2_REWARDS) == set(TERMS)
+    # every term is weighted in some stage (foot clearance from stage 2, landing in stage 3)
+    assert set(STAGE1_REWARDS) | set(STAGE2_REWARDS) | set(STAGE3_REWARDS) == set(TERMS)
     assert not any(k.endswith('_imitation') for k in STAGE2_REWARDS)
     assert STAGE1_REWARDS['torque'] < 0 < STAGE1_REWARDS['lin_vel_tracking']
     s = state(torque=np.full((1, 18), 1.0))
@@ -107,3 +107,17 @@ def test_foot_clearance_penalises_moving_feet_below_the_target_only() -> None:
     assert CFG.clearance_target == 0.05
     assert term('foot_clearance', s) == pytest.approx(0.5 * 0.03)
     assert STAGE2_REWARDS['foot_clearance'] < 0.0 and 'foot_clearance' not in STAGE1_REWARDS
+
+
+def test_foot_landing_penalises_sinking_feet_near_the_ground_only() -> None:
+    feet_v = np.zeros((1, 6, 3))
+    feet_v[0, 0] = [0.2, 0.0, -0.3]  # sinking 0.3 m/s at 1 cm: 0.09
+    feet_v[0, 1] = [0.0, 0.0, 0.5]  # lifting off near the ground: no cost
+    feet_v[0, 2] = [0.0, 0.0, -0.6]  # sinking, but still 5 cm up: no cost
+    feet_v[0, 3] = [0.0, 0.0, -0.1]  # sinking 0.1 m/s at 1.9 cm: 0.01
+    clearance = np.array([[0.01, 0.005, 0.05, 0.019, 0.0, 0.0]])
+    s = state(foot_vel_world=feet_v, foot_clearance=clearance)
+    assert CFG.landing_height == 0.02
+    assert term('foot_landing', s) == pytest.approx(0.09 + 0.01)
+    assert STAGE3_REWARDS['foot_landing'] < 0.0
+    assert 'foot_landing' not in STAGE1_REWARDS and 'foot_landing' not in STAGE2_REWARDS
