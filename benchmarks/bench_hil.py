@@ -209,6 +209,21 @@ def _loss(sender: list[tuple[float, dict[str, str]]], sent_key: str,
             'sent_final': int(sent[-1]), 'received_final': int(rows[-1][1])}
 
 
+def _in_soak(bus: list[tuple[float, dict[str, str]]], pol: list[tuple[float, dict[str, str]]],
+             start: float) -> dict:
+    """Counter increments from the first status the soak received to the last, and when
+    (s from the soak's start, monotonic as the driver's clock) the slowest cycle was."""
+    first_bus, last_bus = bus[0][1], bus[-1][1]
+    out: dict = {k: int(last_bus[k]) - int(first_bus[k])
+                 for k in ('late_over_5ms', 'failed_cycles', 'timeouts', 'overruns')}
+    out['policy_missed_deadlines'] = (int(pol[-1][1]['missed_deadlines'])
+                                      - int(pol[0][1]['missed_deadlines']))
+    out['gc_pauses_at_start'] = first_bus['gc_pauses']
+    at = re.search(r' at ([0-9.]+) s \(monotonic\)', last_bus['slowest_cycle'])
+    out['slowest_cycle_s'] = round(float(at.group(1)) - start, 1) if at else None
+    return out
+
+
 def soak(duration_s: float, overrides: dict | None = None) -> dict:
     """The whole graph walking for ``duration_s`` after the stand-up."""
     names = ('hil_sim', 'driver_node', 'imu_node', 'policy_node')
@@ -278,6 +293,9 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 # (at most one physics step) and the servo applying it (the next step)
                 'state_to_goal_ms': {q: last_bus[f'state_to_goal_ms_{q}']
                                      for q in ('p50', 'p99', 'max')},
+                # The driver's and policy's counters run from their activation (the
+                # stand-up included); these are the soak's own share of them.
+                'in_soak': _in_soak(bus, pol, start),
                 'policy': {'state': last_pol['state'],
                            'missed_deadlines': last_pol['missed_deadlines'],
                            'loop_period_max_ms': round(max(periods) * 1e3, 3),

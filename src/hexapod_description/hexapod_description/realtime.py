@@ -12,7 +12,8 @@ entry), e.g. ``priority=80,cpus=2-3,lock_memory=1,gc=freeze``:
 * ``lock_memory`` (0/1): ``mlockall`` of current and future pages (``LimitMEMLOCK``);
 * ``gc=freeze``: after start-up, one full collection and ``gc.freeze()``: the objects
   alive then (modules, the node, its buffers) are never scanned again, so a collection in
-  the loop only walks what the loop itself allocated.
+  the loop only walks what the loop itself allocated. Nodes freeze again where their loop
+  starts (:func:`refreeze`: the driver's activate, the policy's enable).
 
 Refusals (no permission, no such CPU) are reported and the node runs on with what it got:
 a robot is better off slower than not running. No rclpy here.
@@ -30,6 +31,8 @@ import time
 from typing import Callable
 
 ENV_VAR = 'HEXAPOD_REALTIME'
+#: True while :func:`refreeze` collects: :class:`GcPauses` counts that pause apart.
+_freezing = False
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
 
@@ -174,11 +177,27 @@ def _thread_ids() -> list[int]:
 
 def settle_gc(settings: RealtimeSettings) -> list[str]:
     """After start-up: collect once and freeze the survivors (when asked)."""
+    return refreeze(settings, 'start-up')
+
+
+def refreeze(settings: RealtimeSettings, moment: str) -> list[str]:
+    """Collect and freeze again at ``moment`` (when asked): what a node builds after
+    start-up (a driver's bus and buffers at configure, the modules it imports then) is
+    long-lived too, and left unfrozen it is walked by every full collection in the loop
+    (the HIL soak: one 24.5 ms collection, the driver's slowest cycle). Call it where a
+    pause is harmless: before a loop starts, in an operator's service call."""
     if not settings.freeze_gc:
         return []
-    gc.collect()
+    before = gc.get_freeze_count()
+    global _freezing
+    _freezing = True
+    try:
+        gc.collect()
+    finally:
+        _freezing = False
     gc.freeze()
-    return [f'gc frozen after start-up ({gc.get_freeze_count()} objects)']
+    after = gc.get_freeze_count()
+    return [f'gc frozen after {moment}: {after} objects ({after - before} new)']
 
 
 class GcPauses:
@@ -186,7 +205,9 @@ class GcPauses:
 
     A stall of a loop that no scheduler figure explains is either the process's own work
     or a collection; this says which: per generation, how many collections ran and the
-    longest, and when the longest of all ended. ``clock`` is injectable for tests."""
+    longest, and when the longest of all ended. The node's own collections before a
+    freeze (:func:`refreeze`, where no loop waits on it) are counted apart, as
+    ``freezes``. ``clock`` is injectable for tests."""
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._clock = clock
@@ -195,6 +216,8 @@ class GcPauses:
         self.max_s = [0.0, 0.0, 0.0]  #: longest pause per generation (s)
         self.longest_at: float | None = None  #: clock time the longest pause ended
         self.over_5ms = 0  #: pauses longer than 5 ms (a tenth of a 50 Hz period)
+        self.freezes = 0  #: collections of :func:`refreeze`
+        self.freeze_max_s = 0.0  #: the longest of them (s)
 
     def install(self) -> 'GcPauses':
         if self._on_gc not in gc.callbacks:
@@ -213,6 +236,10 @@ class GcPauses:
         if self._started is None:
             return
         pause, self._started = now - self._started, None
+        if _freezing:
+            self.freezes += 1
+            self.freeze_max_s = max(self.freeze_max_s, pause)
+            return
         generation = min(int(info.get('generation', 2)), 2)
         self.counts[generation] += 1
         if pause > max(self.max_s):
@@ -221,10 +248,12 @@ class GcPauses:
         self.over_5ms += pause > 0.005
 
     def summary(self) -> str:
-        """``gen0 120 (max 0.4 ms), gen1 11 (0.9 ms), gen2 1 (31.0 ms), 1 over 5 ms``."""
+        """``gen0 120 (max 0.4 ms), gen1 11 (max 0.9 ms), gen2 1 (max 31.0 ms), 1 over 5 ms;
+        2 freezes (max 20.3 ms)``."""
         parts = [f'gen{g} {n} (max {m * 1e3:.1f} ms)'
                  for g, (n, m) in enumerate(zip(self.counts, self.max_s))]
-        return ', '.join(parts) + f', {self.over_5ms} over 5 ms'
+        return (', '.join(parts) + f', {self.over_5ms} over 5 ms; '
+                f'{self.freezes} freezes (max {self.freeze_max_s * 1e3:.1f} ms)')
 
 
 #: The name prefix of the kernel's unbound workers: the tty layer hands received serial

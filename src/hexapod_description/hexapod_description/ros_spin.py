@@ -89,6 +89,17 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> list[int]
     return received
 
 
+def refreeze_gc(node: Any, moment: str) -> None:
+    """``realtime.refreeze`` with this process's settings, said on ``node``'s logger; a
+    node calls it where its loop starts (the settings were checked at init)."""
+    try:
+        settings = realtime.from_environment()
+    except realtime.RealtimeError:
+        return
+    for note in realtime.refreeze(settings, moment):
+        node.get_logger().info(f'real-time: {note}')
+
+
 def spin_until_signal(node: Any, received: list[int],
                       drain: Callable[[Any], bool] | None = None) -> None:
     """Spin ``node`` on a single-threaded executor until ``received`` holds a signal or

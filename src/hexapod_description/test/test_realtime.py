@@ -221,3 +221,56 @@ def test_gc_pauses_are_timed_per_generation_on_the_given_clock() -> None:
     counted = list(pauses.counts)
     gc.collect()  # removed: not counted any more
     assert pauses.counts == counted
+
+
+def test_a_freezes_collection_is_counted_apart_from_the_loops(monkeypatch) -> None:
+    """A node's collection before its freeze is no loop pause: ``freezes``, not gen2."""
+    import gc
+
+    from hexapod_description.realtime import GcPauses, RealtimeSettings, refreeze
+
+    monkeypatch.setattr(gc, 'freeze', lambda: None)  # this test process stays as it is
+    ticks = iter(range(0, 10_000, 7))
+    pauses = GcPauses(clock=lambda: next(ticks) / 1000.0).install()
+    try:
+        refreeze(RealtimeSettings(freeze_gc=True), 'activate')
+        frozen = list(pauses.counts)
+        gc.collect(2)
+    finally:
+        pauses.remove()
+    assert pauses.freezes == 1 and pauses.freeze_max_s == pytest.approx(0.007)
+    assert frozen[2] == 0 and pauses.counts[2] == 1
+    assert pauses.summary().endswith('; 1 freezes (max 7.0 ms)')
+
+
+REFREEZE_CHILD = '''
+import gc, json
+from hexapod_description.realtime import RealtimeSettings, refreeze, settle_gc
+on, off = RealtimeSettings(freeze_gc=True), RealtimeSettings()
+first = settle_gc(on)
+start = gc.get_freeze_count()
+built = [[i] for i in range(5000)]  # what a configure builds and keeps
+walked = lambda: any(o is built for g in (0, 1, 2) for o in gc.get_objects(g))
+before = walked()
+skipped = refreeze(off, 'activate')
+unchanged = gc.get_freeze_count()
+again = refreeze(on, 'activate')
+print(json.dumps({'first': first, 'start': start, 'before': before, 'skipped': skipped,
+                  'unchanged': unchanged, 'again': again, 'after': gc.get_freeze_count(),
+                  'walked': walked()}))
+'''
+
+
+def test_refreeze_takes_what_was_built_after_start_up_out_of_the_collections() -> None:
+    """The objects a node builds after its start-up freeze (a driver's configure) are
+    walked by every full collection until the node freezes again; ``gc=default`` leaves
+    the collector alone."""
+    out = subprocess.run([sys.executable, '-c', REFREEZE_CHILD], capture_output=True,
+                         text=True, timeout=60, check=True).stdout
+    got = json.loads(out)
+    assert got['first'] == [f"gc frozen after start-up: {got['start']} objects "
+                            f"({got['start']} new)"]
+    assert got['before'] and got['skipped'] == [] and got['unchanged'] == got['start']
+    more = got['after'] - got['start']
+    assert more >= 5001 and not got['walked']
+    assert got['again'] == [f"gc frozen after activate: {got['after']} objects ({more} new)"]

@@ -31,7 +31,7 @@ from hexapod_description.diagnostics import KIND_DYNAMIXEL, DiagnosticsPublisher
 from hexapod_description.lifecycle import refuse_unavailable_transitions
 from hexapod_description.params import Param, ParameterError, ParamTable
 from hexapod_description.realtime import GcPauses
-from hexapod_description.ros_spin import run_node
+from hexapod_description.ros_spin import refreeze_gc, run_node
 from hexapod_description.safety import SafetyState
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -360,6 +360,7 @@ class DriverNode(LifecycleNode):
                 core.arm()
             except BusError as exc:
                 return self._fail(f'activate: {exc}')
+        refreeze_gc(self, 'activate')  # what configure built, before the loop's deadlines
         self.loop = ControlLoop(core.settings.period_s, self._step,
                                 on_wake=self._write_arrived)
         self.loop.start()

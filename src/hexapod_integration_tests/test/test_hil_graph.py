@@ -162,10 +162,11 @@ def hil_graph(tmp_path: pathlib.Path, driver_required: bool = True) -> Iterator[
     namespace = f'/hil_{uuid.uuid4().hex[:8]}'
     dxl, imu = str(tmp_path / 'dxl'), str(tmp_path / 'ebimu')
     # Normal scheduling: the robot's SCHED_FIFO priorities on a 2-core machine would starve
-    # the probe (and the rest of the suite) rather than test the graph.
+    # the probe (and the rest of the suite) rather than test the graph. The robot's
+    # gc=freeze stays (it costs the host nothing).
     graph = load_graph('hil')
     graph = dataclasses.replace(graph, nodes=tuple(
-        dataclasses.replace(n, realtime='', required=n.required and (
+        dataclasses.replace(n, realtime='gc=freeze', required=n.required and (
             driver_required or n.name != 'driver_node'))
         for n in graph.nodes))
     runner = GraphRunner(graph, namespace=namespace, log_dir=tmp_path / 'logs',
@@ -229,6 +230,12 @@ def test_limp_start_then_enable_stands_the_robot_up_and_it_walks(tmp_path):
         bus = probe.status['driver_node: bus'][2]
         assert int(bus['commands_timed']) > 0, bus
         assert 0.0 < float(bus['state_to_goal_ms_p50']) <= float(bus['state_to_goal_ms_max'])
+        # What configure and the wait for sensors built is frozen where the loops start.
+        logs = rig.runner.log_dir
+        assert 'real-time: gc frozen after activate' in (
+            logs / 'driver_node.log').read_text()
+        assert 'real-time: gc frozen after enable' in (
+            logs / 'policy_node.log').read_text()
 
 
 def test_silent_servo_ends_in_safe_with_torque_off(tmp_path):

@@ -35,7 +35,7 @@ from hexapod_description.constants import (JOINT_INDEX, JOINT_NAMES, NUM_JOINTS,
 from hexapod_description.diagnostics import (DIAGNOSTICS_TOPIC, KIND_SOFTWARE,
                                              DiagnosticsPublisher, Level, hardware_id,
                                              hardware_kind, status_namespace)
-from hexapod_description.ros_spin import run_node
+from hexapod_description.ros_spin import refreeze_gc, run_node
 from hexapod_description.safety import SafetyState
 from hexapod_policy.config import PARAMETERS, NodeConfig
 from hexapod_policy.contract import (KEY_COMMAND_LIMIT, KEY_SERVO_MODEL, ContractError,
@@ -291,6 +291,7 @@ class PolicyNode(Node):
             self._now_s(), self._gravity_z())
         if len(self.supervisor.history) != before:
             self._transitioned(self.supervisor.history[-1])
+            refreeze_gc(self, 'enable')  # what the wait for sensors built, before walking
         elif not response.success:
             self.get_logger().warning(response.message)
         return response
