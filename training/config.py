@@ -197,10 +197,11 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: 2 of 20: the rate penalty seems to keep the robot from pitching down a step;
 #: training/README.md.)
 #: Policy v6v: ``foot_landing`` against the touchdown jolt, the calm of the ascent sought
-#: in the feet instead of the torso's rates.
+#: in the feet instead of the torso's rates. ``climb_angular_velocity`` (the rate penalty
+#: only while the ground ahead rises) is there to be tried, off.
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': -2.0}
+    'foot_landing': -2.0, 'climb_angular_velocity': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,6 +231,12 @@ class RewardConfig:
     landing_height: float = 0.02
     """Height (m) under which a sinking foot is penalised by ``foot_landing`` (the last
     centimetres before touchdown)."""
+    climb_rise: float = 0.01
+    """Rise (m) of the ground ``climb_lookahead`` ahead of the torso over which the robot
+    counts as climbing (``climb_angular_velocity``); a stair riser is 12-60 mm."""
+    climb_lookahead: float = 0.12
+    """How far ahead of the torso, along its horizontal velocity, ``ground_rise`` looks (m):
+    about the front feet's reach."""
     scale_by_dt: bool = True
     """Multiply every term by the control period, as legged_gym and Playground do, so
     returns do not depend on the control rate."""

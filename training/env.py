@@ -378,7 +378,8 @@ class HexapodBatchEnv:
         q, qd = self._joint_state()
         gravity = quat_to_projected_gravity(quat)
         lin_body = quat_rotate_inverse(quat, lin_world)
-        height = pos[:, 2] - self.terrain.ground_height(pos[:, :2])
+        under = self.terrain.ground_height(pos[:, :2])
+        height = pos[:, 2] - under
         feet_world = self.site_xpos[:, self.ids.foot_site]
         foot_body = quat_rotate_inverse(quat[:, None, :], feet_world - pos[:, None, :])
         foot_vel = (feet_world - self.last_foot_world) / self.dt
@@ -399,7 +400,8 @@ class HexapodBatchEnv:
             action=self.action, last_action=self.last_action,
             last_last_action=self.last_last_action,
             torque=applied, qvel=qd, qacc=qacc, ref_foot_pos=ref.foot_pos,
-            ref_height=ref.base_height, ref_gravity=ref.base_gravity)
+            ref_height=ref.base_height, ref_gravity=ref.base_gravity,
+            ground_rise=self._ground_rise(pos, lin_world, under))
         total, terms = compute_rewards(state, self.reward_cfg, self.dt)
         up_z = -gravity[:, 2]
         terminated = (height < cfg.min_height) | (up_z < cfg.min_up_z)
@@ -407,6 +409,16 @@ class HexapodBatchEnv:
             terminated |= torso_force > 1e-3
         self.last_lin_body, self.last_ang_body = lin_body, ang_body
         return total, terms, terminated
+
+    def _ground_rise(self, pos: np.ndarray, lin_world: np.ndarray,
+                     under: np.ndarray) -> np.ndarray:
+        """Ground ``climb_lookahead`` ahead along the torso's travel minus under it (N,);
+        0 for a robot that stands (under 2 cm/s)."""
+        vel = lin_world[:, :2]
+        speed = np.linalg.norm(vel, axis=1)
+        ahead = vel / np.maximum(speed, 1e-6)[:, None] * self.reward_cfg.climb_lookahead
+        rise = self.terrain.ground_height(pos[:, :2] + ahead) - under
+        return np.where(speed > 0.02, rise, 0.0)
 
     def _log(self, done: np.ndarray, terminated: np.ndarray) -> dict:
         """Per-term episode means of the robots that finished, for ``reward/<name>``."""

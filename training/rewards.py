@@ -38,6 +38,7 @@ class RewardState:
     ref_foot_pos: np.ndarray  #: (N, 6, 3) RTMG foot references, body frame
     ref_height: np.ndarray  #: (N,) RTMG torso height reference
     ref_gravity: np.ndarray  #: (N, 3) RTMG orientation reference as projected gravity
+    ground_rise: np.ndarray  #: (N,) ground ahead (along the torso's travel) minus under it (m)
 
 
 def _roll_pitch(gravity: np.ndarray) -> np.ndarray:
@@ -116,6 +117,12 @@ def base_angular_velocity(s: RewardState, c: RewardConfig) -> np.ndarray:
     return np.sum(np.square(s.ang_vel[:, :2]), axis=1)
 
 
+def climb_angular_velocity(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """|w_xy|^2 while the ground ahead rises more than ``climb_rise``: the ascent's calm,
+    without the pitch a descent needs (a rate penalty everywhere cost the descent)."""
+    return np.sum(np.square(s.ang_vel[:, :2]), axis=1) * (s.ground_rise > c.climb_rise)
+
+
 def torque(s: RewardState, c: RewardConfig) -> np.ndarray:
     """|tau|^2."""
     return np.sum(np.square(s.torque), axis=1)
@@ -154,7 +161,8 @@ TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
         lin_vel_tracking, ang_vel_tracking, lin_vel_tracking_fine, ang_vel_tracking_fine,
         orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
-        action_smoothing_2nd, vertical_velocity, base_angular_velocity, torque,
+        action_smoothing_2nd, vertical_velocity, base_angular_velocity,
+        climb_angular_velocity, torque,
         joint_motion, foot_slip, foot_clearance, foot_landing)}
 
 

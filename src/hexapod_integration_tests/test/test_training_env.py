@@ -214,6 +214,26 @@ def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() 
     assert ray_height(0.0) == (pytest.approx(0.0, abs=1e-6), 'terrain')
 
 
+def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
+    """Facing a riser the ground ahead rises by it; walking away from it, or standing,
+    it does not (``climb_angular_velocity`` counts only the first)."""
+    from training.terrain import MAX_STAIR_RISE, STAIR_LANDING, STAIR_TREAD
+
+    cfg = dataclasses.replace(SMALL, num_envs=3,
+                              terrain=TerrainConfig(kind='mixed', curriculum_levels=2))
+    env = HexapodBatchEnv(cfg, RewardConfig(), seed=0)
+    center = env.terrain.tile_center(np.array([1]), np.array([1]))[0]
+    # on step 1, 0.05 m before the riser to step 2 (the look-ahead is 0.12 m; the grid's
+    # bilinear riser spans the 0.05 m after it)
+    x = center[0] + STAIR_LANDING + STAIR_TREAD - 0.05
+    pos = np.array([[x, center[1] + 0.1, 0.2]] * 3)
+    vel = np.array([[0.15, 0.0, 0.0], [-0.15, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    under = env.terrain.ground_height(pos[:, :2])
+    rise = env._ground_rise(pos, vel, under)
+    assert rise[0] == pytest.approx(MAX_STAIR_RISE, abs=1e-6)
+    assert rise[1] <= 0.0 and rise[2] == 0.0
+
+
 def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:
     """Stage 3 continues stage 2's terrain curriculum instead of restarting it on level 0."""
     def levels(initial_level_max: int) -> np.ndarray:

@@ -22,7 +22,7 @@ def state(**overrides) -> RewardState:
         last_action=np.zeros((n, 18)), last_last_action=np.zeros((n, 18)),
         torque=np.zeros((n, 18)), qvel=np.zeros((n, 18)), qacc=np.zeros((n, 18)),
         ref_foot_pos=np.zeros((n, 6, 3)), ref_height=np.array([0.135]),
-        ref_gravity=np.array([[0.0, 0.0, -1.0]]))
+        ref_gravity=np.array([[0.0, 0.0, -1.0]]), ground_rise=np.zeros(n))
     fields.update(overrides)
     return RewardState(**fields)
 
@@ -121,3 +121,12 @@ def test_foot_landing_penalises_sinking_feet_near_the_ground_only() -> None:
     assert term('foot_landing', s) == pytest.approx(0.09 + 0.01)
     assert STAGE3_REWARDS['foot_landing'] < 0.0
     assert 'foot_landing' not in STAGE1_REWARDS and 'foot_landing' not in STAGE2_REWARDS
+
+
+def test_climb_angular_velocity_counts_only_where_the_ground_ahead_rises() -> None:
+    rates = np.array([[0.3, 0.4, 0.2]])  # |w_xy|^2 = 0.25; the yaw rate does not count
+    climbing = state(ang_vel=rates, ground_rise=np.array([0.036]))
+    assert term('climb_angular_velocity', climbing) == pytest.approx(0.25)
+    for rise in (0.005, 0.0, -0.036):  # a low lip, flat ground, a descent: no cost
+        flat = state(ang_vel=rates, ground_rise=np.array([rise]))
+        assert term('climb_angular_velocity', flat) == 0.0
