@@ -299,6 +299,10 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 'policy': {'state': last_pol['state'],
                            'missed_deadlines': last_pol['missed_deadlines'],
                            'loop_period_max_ms': round(max(periods) * 1e3, 3),
+                           # diagnostics windows (1 s) whose longest period started its
+                           # step more than 5 ms late
+                           'windows_over_25ms': sum(p > 0.025 for p in periods),
+                           'windows': len(periods),
                            'steps': last_pol['steps']},
                 'commands': _loss(pol, 'commands_published', bus, 'commands_received'),
                 'joint_states': _loss(bus, 'joint_states_published', pol,
