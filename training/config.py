@@ -196,12 +196,12 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: 20 descents; v6m put -0.3 into stage 2 itself, with 20 % small commands: it descended
 #: 2 of 20: the rate penalty seems to keep the robot from pitching down a step;
 #: training/README.md.)
-#: Policy v6v: ``foot_landing`` against the touchdown jolt, the calm of the ascent sought
-#: in the feet instead of the torso's rates. ``climb_angular_velocity`` (the rate penalty
-#: only while the ground ahead rises) is there to be tried, off.
+#: (v6v: ``foot_landing`` -2.0 against the touchdown jolt stalled both stair courses and
+#: fell; off.) Policy v6w: the torso-rate penalty only while the ground ahead rises
+#: (``climb_angular_velocity``), so the descent keeps the pitch it needs.
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': -2.0, 'climb_angular_velocity': 0.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -1.0}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -119,7 +119,6 @@ def test_foot_landing_penalises_sinking_feet_near_the_ground_only() -> None:
     s = state(foot_vel_world=feet_v, foot_clearance=clearance)
     assert CFG.landing_height == 0.02
     assert term('foot_landing', s) == pytest.approx(0.09 + 0.01)
-    assert STAGE3_REWARDS['foot_landing'] < 0.0
     assert 'foot_landing' not in STAGE1_REWARDS and 'foot_landing' not in STAGE2_REWARDS
 
 
