@@ -89,6 +89,11 @@ class TerrainConfig:
     """Share of a ``'mixed'`` level's tiles that are stairs, spread evenly over its columns
     (0.5: every other one). Every stair tile is climbed (its robots spawn on the landing at
     the bottom), so this is the share of robots that learn the ascent."""
+    descent_share: float = 0.0
+    """Share of the stair tiles built the other way up, spread evenly over them: a raised
+    landing at the centre, where the robots spawn, with steps down to the tile's edge, so
+    their robots learn the descent (0: every stair tile a pyramid climbed outward, as
+    before; a pyramid's robots only descend when they turn back)."""
     initial_level_max: int = 0
     """Robots start on a level drawn uniformly from 0 to this (clipped to the highest):
     a stage that starts from another stage's weights on the same terrain starts where that
@@ -393,13 +398,14 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # overshoot at 20 ms, but no stair ascent at all; training/README.md.)
     # Policy v6r: lateral commands up to 0.14 m/s, so the 0.1 m/s grid point lies inside
     # what the calibration map may ask for; v6t: three stair tiles in four (v6r's half
-    # climbed at 0.118 m/s, shakier than the baseline).
+    # climbed at 0.118 m/s, shakier than the baseline); v6x: one of those three built the
+    # other way up (``descent_share``: v6w's descent stalled 3 of 10 on slippery feet).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
             vy_range=(-0.14, 0.14)),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
-                                    stair_share=0.75))
+                                    stair_share=0.75, descent_share=0.5))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)

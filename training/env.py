@@ -268,7 +268,8 @@ class HexapodBatchEnv:
         xy = self.terrain.tile_center(self.level[idx], self.column[idx])
         xy += self.rng.uniform(-0.3, 0.3, (k, 2)) if self.terrain.levels > 1 else 0.0
         self.qpos[idx, a:a + 2] = xy
-        self.qpos[idx, a + 2] = self.home[a + 2] + 0.005
+        self.qpos[idx, a + 2] = (self.home[a + 2] + 0.005  # a descent tile's landing is raised
+                                 + self.terrain.landing_height(self.level[idx], self.column[idx]))
         self.qpos[idx, a + 3:a + 7] = _yaw_quat(self.rng.uniform(-np.pi, np.pi, k))
         self.qpos[idx[:, None], self.ids.qpos_adr[None, :]] = (
             DEFAULT_JOINT_POS + self.rng.uniform(-0.05, 0.05, (k, NUM_JOINTS)))

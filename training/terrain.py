@@ -4,8 +4,9 @@ A curriculum terrain is a grid of ``levels x columns`` square tiles. Row ``l`` h
 difficulty level ``l``: bumps whose peak-to-valley height grows linearly over
 ``TerrainConfig.rough_height`` (one heightfield), and, for ``kind='mixed'``, a share of the
 columns (``TerrainConfig.stair_share``) pyramid stairs whose rise grows the same way.
-Every tile is flat at z = 0 around its centre, where its robots spawn, so walking out of a
-stair tile climbs.
+Every tile is flat around its centre, where its robots spawn: at z = 0, so walking out of
+a stair tile climbs, except on the share of stair tiles built the other way up
+(``TerrainConfig.descent_share``: the landing on top, steps down to the edge at z = 0).
 
 The stairs are box geoms with vertical risers, as in the evaluation courses: on the
 heightfield (5 cm per sample) a riser was a 5 cm ramp that a foot slid up, and the first
@@ -48,6 +49,12 @@ class Terrain:
     columns: int  #: tiles per level
     elevation: np.ndarray | None  #: (nrow, ncol) ground height (m); None for flat
     origin: np.ndarray  #: (2,) world x, y of elevation[0, 0]
+    #: (levels, columns) height of each tile's spawn landing: 0 but on descent tiles
+    landing: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, 1)))
+
+    def landing_height(self, level: np.ndarray, column: np.ndarray) -> np.ndarray:
+        """Height (N,) of the landing the robots of tiles (level, column) spawn on."""
+        return self.landing[np.asarray(level), np.asarray(column)]
 
     def tile_center(self, level: np.ndarray, column: np.ndarray) -> np.ndarray:
         """World (x, y) of the centres of tiles (N, 2)."""
@@ -75,23 +82,39 @@ def _tile_center(levels: int, columns: int, level, column) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def _stairs(n: int, rise: float) -> np.ndarray:
-    """(n, n) heights of pyramid stairs rising outward from a flat centre, square rings."""
+def _step_height(k: int, rise: float, descending: bool) -> float:
+    """Top of step ``k`` (0: the landing, ``STAIR_STEPS``: the ring at the edge)."""
+    return (STAIR_STEPS - k if descending else k) * rise
+
+
+def _stairs(n: int, rise: float, descending: bool = False) -> np.ndarray:
+    """(n, n) heights of pyramid stairs in square rings around a flat centre: rising
+    outward, or (``descending``) falling outward from a raised centre to z = 0."""
     coord = (np.arange(n) - (n - 1) / 2) * RESOLUTION
     ring = np.maximum(np.abs(coord)[:, None], np.abs(coord)[None, :])
-    steps = np.ceil(np.maximum(ring - STAIR_LANDING, 0.0) / STAIR_TREAD)
-    return np.minimum(steps, STAIR_STEPS) * rise
+    steps = np.minimum(np.ceil(np.maximum(ring - STAIR_LANDING, 0.0) / STAIR_TREAD),
+                       STAIR_STEPS)
+    return (STAIR_STEPS - steps if descending else steps) * rise
 
 
-def stair_boxes(center: np.ndarray, rise: float) -> list[tuple[np.ndarray, np.ndarray]]:
+def stair_boxes(center: np.ndarray, rise: float,
+                descending: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
     """(half sizes, centre) of the boxes of one stair tile: per step a square frame of
-    four boxes standing on z = 0, its top at ``step x rise``; the last step reaches the
-    tile's edge. The heights match :func:`_stairs`."""
+    four boxes standing on z = 0, its top at the step's height (and, ``descending``, the
+    landing as one box); the last step reaches the tile's edge. The heights match
+    :func:`_stairs`."""
     boxes = []
+    top = _step_height(0, rise, descending)
+    if top > 0.0:
+        boxes.append((np.array([STAIR_LANDING, STAIR_LANDING, top / 2]),
+                      np.array([center[0], center[1], top / 2])))
     for k in range(1, STAIR_STEPS + 1):
         inner = STAIR_LANDING + (k - 1) * STAIR_TREAD
         outer = TILE_SIZE / 2 if k == STAIR_STEPS else inner + STAIR_TREAD
-        half_w, mid, half_z = (outer - inner) / 2, (inner + outer) / 2, k * rise / 2
+        height = _step_height(k, rise, descending)
+        if height <= 0.0:
+            continue
+        half_w, mid, half_z = (outer - inner) / 2, (inner + outer) / 2, height / 2
         for sign in (-1.0, 1.0):
             boxes.append((np.array([outer, half_w, half_z]),
                           np.array([center[0], center[1] + sign * mid, half_z])))
@@ -104,8 +127,21 @@ def _is_stairs(column: int, config: TerrainConfig) -> bool:
     """Whether a ``'mixed'`` level's ``column`` is stairs: the integer part of
     ``(column + 1) x stair_share`` steps up there, so the stairs spread evenly (for 0.5,
     columns 1 and 3 of 4)."""
-    share = config.stair_share
-    return config.kind == 'mixed' and int((column + 1) * share) > int(column * share)
+    return config.kind == 'mixed' and _picked(column, config.stair_share)
+
+
+def _picked(index: int, share: float) -> bool:
+    """Whether item ``index`` of a row is among ``share`` of them, spread evenly."""
+    return int((index + 1) * share) > int(index * share)
+
+
+def _is_descent(column: int, config: TerrainConfig) -> bool:
+    """Whether a stair ``column`` is built the other way up: ``descent_share`` of the
+    stair columns, spread evenly over them."""
+    if not _is_stairs(column, config):
+        return False
+    index = sum(_is_stairs(c, config) for c in range(column))
+    return _picked(index, config.descent_share)
 
 
 def _stair_rise(level: int, levels: int) -> float:
@@ -114,7 +150,7 @@ def _stair_rise(level: int, levels: int) -> float:
 
 def _tile(level: int, levels: int, column: int, config: TerrainConfig, n: int) -> np.ndarray:
     if _is_stairs(column, config):
-        return _stairs(n, _stair_rise(level, levels))
+        return _stairs(n, _stair_rise(level, levels), _is_descent(column, config))
     frac = level / max(levels - 1, 1)
     low, high = config.rough_height
     height = low + frac * (high - low)
@@ -129,8 +165,9 @@ def build_terrain(config: TerrainConfig) -> Terrain:
         return Terrain(load_model('flat'), 1, 1, None, np.zeros(2))
     if config.kind not in ('rough', 'mixed'):
         raise ValueError(f"terrain kind must be 'flat', 'rough' or 'mixed', got {config.kind!r}")
-    if not 0.0 <= config.stair_share <= 1.0:
-        raise ValueError(f'stair_share must be in [0, 1], got {config.stair_share}')
+    for name in ('stair_share', 'descent_share'):
+        if not 0.0 <= getattr(config, name) <= 1.0:
+            raise ValueError(f'{name} must be in [0, 1], got {getattr(config, name)}')
     levels = config.curriculum_levels
     n = int(round(TILE_SIZE / RESOLUTION))
     rows = [np.concatenate([_tile(lv, levels, c, config, n) for c in range(COLUMNS)], axis=1)
@@ -158,7 +195,12 @@ def build_terrain(config: TerrainConfig) -> Terrain:
             if not _is_stairs(c, config) or rise <= 0.0:
                 continue
             center = _tile_center(levels, COLUMNS, level, c)
-            for k, (size, pos) in enumerate(stair_boxes(center, rise)):
+            for k, (size, pos) in enumerate(stair_boxes(center, rise,
+                                                        _is_descent(c, config))):
                 spec.worldbody.add_geom(default=geom.classname, name=f'stairs_{level}_{c}_{k}',
                                         type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos)
-    return Terrain(spec.compile(), levels, COLUMNS, elevation, np.array([-half_x, -half_y]))
+    landing = np.array([[_step_height(0, _stair_rise(lv, levels), True)
+                         if _is_descent(c, config) else 0.0 for c in range(COLUMNS)]
+                        for lv in range(levels)])
+    return Terrain(spec.compile(), levels, COLUMNS, elevation, np.array([-half_x, -half_y]),
+                   landing)

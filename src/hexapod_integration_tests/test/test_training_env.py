@@ -174,12 +174,13 @@ def test_the_stair_share_picks_evenly_spread_stair_columns(share: float, stairs:
     assert columns == stairs and COLUMNS == 4
 
 
+@pytest.mark.parametrize('field', ['stair_share', 'descent_share'])
 @pytest.mark.parametrize('share', [-0.1, 1.5])
-def test_a_stair_share_outside_zero_to_one_is_refused(share: float) -> None:
+def test_a_share_outside_zero_to_one_is_refused(field: str, share: float) -> None:
     from training.terrain import build_terrain
 
-    with pytest.raises(ValueError, match='stair_share'):
-        build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=share))
+    with pytest.raises(ValueError, match=field):
+        build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, **{field: share}))
 
 
 def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() -> None:
@@ -212,6 +213,39 @@ def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() 
         assert ray_height(x)[0] == pytest.approx(expected, abs=1e-6), x
     # the landing is the flat heightfield at z = 0
     assert ray_height(0.0) == (pytest.approx(0.0, abs=1e-6), 'terrain')
+
+
+def test_descent_tiles_stand_their_landing_on_top_and_spawn_their_robots_there() -> None:
+    """``descent_share`` of the stair tiles fall outward from a raised landing (a box, so
+    the physics has it), one rise per tread down to z = 0 at the edge; the robots of such
+    a tile start on its landing, the others where they always did."""
+    from training.terrain import (MAX_STAIR_RISE, STAIR_LANDING, STAIR_STEPS, STAIR_TREAD,
+                                  build_terrain)
+
+    config = TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=0.5,
+                           descent_share=0.5)  # stair columns 1 and 3: 3 descends
+    terrain = build_terrain(config)
+    top = STAIR_STEPS * MAX_STAIR_RISE
+    assert terrain.landing.tolist() == [[0.0] * 4, [0.0, 0.0, 0.0, top]]
+    data = mujoco.MjData(terrain.model)
+    mujoco.mj_forward(terrain.model, data)
+    for column, at_centre in ((3, top), (1, 0.0)):
+        center = terrain.tile_center(np.array([1]), np.array([column]))[0]
+        dist = mujoco.mj_ray(terrain.model, data, np.array([center[0], center[1], 2.0]),
+                             np.array([0.0, 0.0, -1.0]), np.array([1, 0, 0, 0, 0, 0], np.uint8),
+                             1, -1, np.array([-1], dtype=np.int32))
+        assert 2.0 - dist == pytest.approx(at_centre, abs=1e-6)
+        first = terrain.ground_height(center[None] + [[STAIR_LANDING + STAIR_TREAD / 2, 0.0]])
+        expected = top - MAX_STAIR_RISE if column == 3 else MAX_STAIR_RISE
+        assert first[0] == pytest.approx(expected, abs=1e-6)
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=32, terrain=config),
+                          RewardConfig(), seed=0)
+    env.level[:] = 1
+    env.reset(np.arange(env.num))
+    z = env.qpos[:, env.ids.root_qpos_adr + 2]
+    on_top = env.column == 3
+    assert on_top.any() and (~on_top).any()
+    assert np.all(z[on_top] > top + 0.1) and np.all(z[~on_top] < 0.3)
 
 
 def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
