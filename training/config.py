@@ -400,13 +400,14 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # what the calibration map may ask for; v6t: three stair tiles in four (v6r's half
     # climbed at 0.118 m/s, shakier than the baseline); v6x: one of those three built the
     # other way up (``descent_share``: v6w's descent stalled 3 of 10 on slippery feet): it
-    # descended 10/10 and climbed 7/10; v6y: every tile stairs, three up and one down.
+    # descended 10/10 and climbed 7/10 (v6y, every tile stairs with three up and one down,
+    # lost the bumps and regained neither course; v6x's is the default).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
             vy_range=(-0.14, 0.14)),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
-                                    stair_share=1.0, descent_share=0.25))
+                                    stair_share=0.75, descent_share=0.5))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
