@@ -82,8 +82,9 @@ def _tile_center(levels: int, columns: int, level, column) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def _step_height(k: int, rise: float, descending: bool) -> float:
-    """Top of step ``k`` (0: the landing, ``STAIR_STEPS``: the ring at the edge)."""
+def _step_height(k, rise: float, descending: bool):
+    """Top of step ``k`` (0: the landing, ``STAIR_STEPS``: the ring at the edge); ``k``
+    an int or an array of them."""
     return (STAIR_STEPS - k if descending else k) * rise
 
 
@@ -94,7 +95,7 @@ def _stairs(n: int, rise: float, descending: bool = False) -> np.ndarray:
     ring = np.maximum(np.abs(coord)[:, None], np.abs(coord)[None, :])
     steps = np.minimum(np.ceil(np.maximum(ring - STAIR_LANDING, 0.0) / STAIR_TREAD),
                        STAIR_STEPS)
-    return (STAIR_STEPS - steps if descending else steps) * rise
+    return _step_height(steps, rise, descending)
 
 
 def stair_boxes(center: np.ndarray, rise: float,

@@ -183,9 +183,10 @@ def settle_gc(settings: RealtimeSettings) -> list[str]:
 def refreeze(settings: RealtimeSettings, moment: str) -> list[str]:
     """Collect and freeze again at ``moment`` (when asked): what a node builds after
     start-up (a driver's bus and buffers at configure, the modules it imports then) is
-    long-lived too, and left unfrozen it is walked by every full collection in the loop
-    (the HIL soak: one 24.5 ms collection, the driver's slowest cycle). Call it where a
-    pause is harmless: before a loop starts, in an operator's service call."""
+    long-lived too, and left unfrozen it is walked by every full collection in the loop.
+    Call it where a pause is harmless: before a loop starts, in an operator's service
+    call (the driver's start-up freeze, 24.5 ms beside its running bus loop in a HIL soak,
+    was not)."""
     if not settings.freeze_gc:
         return []
     before = gc.get_freeze_count()
