@@ -85,6 +85,10 @@ class TerrainConfig:
     their commanded distance and down when they fall."""
     seed: int = 0
     """Seed of the heightfield."""
+    columns: int = 4
+    """Tiles per difficulty level (columns along x), among which ``stair_share`` and
+    ``descent_share`` pick: four give shares in quarters, six in sixths (three climbing,
+    one descending and two rough tiles need six)."""
     stair_share: float = 0.5
     """Share of a ``'mixed'`` level's tiles that are stairs, spread evenly over its columns
     (0.5: every other one). Every stair tile is climbed (its robots spawn on the landing at
@@ -401,13 +405,14 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # climbed at 0.118 m/s, shakier than the baseline); v6x: one of those three built the
     # other way up (``descent_share``: v6w's descent stalled 3 of 10 on slippery feet): it
     # descended 10/10 and climbed 7/10 (v6y, every tile stairs with three up and one down,
-    # lost the bumps and regained neither course; v6x's is the default).
+    # lost the bumps and regained neither course). v6z: six columns per level, so v6w's
+    # three climbing tiles, v6x's descending one and two rough tiles fit together.
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
             vy_range=(-0.14, 0.14)),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
-                                    stair_share=0.75, descent_share=0.5))
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3, columns=6,
+                                    stair_share=4 / 6, descent_share=0.25))
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)

@@ -29,8 +29,6 @@ from training.config import TerrainConfig
 TILE_SIZE = 8.0
 #: Heightfield resolution (m per sample).
 RESOLUTION = 0.05
-#: Tiles per level (columns along x).
-COLUMNS = 4
 #: Stair tread (m) and the largest rise (m) of the hardest stair level.
 STAIR_TREAD = 0.28
 MAX_STAIR_RISE = 0.06
@@ -133,7 +131,8 @@ def _is_stairs(column: int, config: TerrainConfig) -> bool:
 
 def _picked(index: int, share: float) -> bool:
     """Whether item ``index`` of a row is among ``share`` of them, spread evenly."""
-    return int((index + 1) * share) > int(index * share)
+    # The tolerance keeps shares such as 2/3 exact: 3 * (2/3) must count 2, not 1.999.
+    return int((index + 1) * share + 1e-9) > int(index * share + 1e-9)
 
 
 def _is_descent(column: int, config: TerrainConfig) -> bool:
@@ -166,17 +165,19 @@ def build_terrain(config: TerrainConfig) -> Terrain:
         return Terrain(load_model('flat'), 1, 1, None, np.zeros(2))
     if config.kind not in ('rough', 'mixed'):
         raise ValueError(f"terrain kind must be 'flat', 'rough' or 'mixed', got {config.kind!r}")
+    if config.columns < 1:
+        raise ValueError(f'columns must be at least 1, got {config.columns}')
     for name in ('stair_share', 'descent_share'):
         if not 0.0 <= getattr(config, name) <= 1.0:
             raise ValueError(f'{name} must be in [0, 1], got {getattr(config, name)}')
-    levels = config.curriculum_levels
+    levels, columns = config.curriculum_levels, config.columns
     n = int(round(TILE_SIZE / RESOLUTION))
-    rows = [np.concatenate([_tile(lv, levels, c, config, n) for c in range(COLUMNS)], axis=1)
+    rows = [np.concatenate([_tile(lv, levels, c, config, n) for c in range(columns)], axis=1)
             for lv in range(levels)]
     elevation = np.concatenate(rows, axis=0)
     # The heightfield is flat (0) under the stair tiles; their boxes stand on it.
     ground = elevation.copy()
-    for c in range(COLUMNS):
+    for c in range(columns):
         if _is_stairs(c, config):
             ground[:, c * n:(c + 1) * n] = 0.0
     low, high = float(ground.min()), float(ground.max())
@@ -192,16 +193,16 @@ def build_terrain(config: TerrainConfig) -> Terrain:
     geom.pos = [0.0, 0.0, low]
     for level in range(levels):
         rise = _stair_rise(level, levels)
-        for c in range(COLUMNS):
+        for c in range(columns):
             if not _is_stairs(c, config) or rise <= 0.0:
                 continue
-            center = _tile_center(levels, COLUMNS, level, c)
+            center = _tile_center(levels, columns, level, c)
             for k, (size, pos) in enumerate(stair_boxes(center, rise,
                                                         _is_descent(c, config))):
                 spec.worldbody.add_geom(default=geom.classname, name=f'stairs_{level}_{c}_{k}',
                                         type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos)
     landing = np.array([[_step_height(0, _stair_rise(lv, levels), True)
-                         if _is_descent(c, config) else 0.0 for c in range(COLUMNS)]
+                         if _is_descent(c, config) else 0.0 for c in range(columns)]
                         for lv in range(levels)])
-    return Terrain(spec.compile(), levels, COLUMNS, elevation, np.array([-half_x, -half_y]),
+    return Terrain(spec.compile(), levels, columns, elevation, np.array([-half_x, -half_y]),
                    landing)

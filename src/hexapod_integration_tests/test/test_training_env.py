@@ -161,17 +161,39 @@ def test_the_env_counts_its_physics_time_for_the_in_run_ceiling() -> None:
     assert env.physics_s > before
 
 
-@pytest.mark.parametrize('share, stairs', [(0.5, [1, 3]), (0.75, [1, 2, 3]), (0.25, [3]),
-                                           (0.0, [])])
-def test_the_stair_share_picks_evenly_spread_stair_columns(share: float, stairs: list) -> None:
-    """``stair_share`` of each level's columns carry stair boxes, and only those."""
-    from training.terrain import COLUMNS, build_terrain
+@pytest.mark.parametrize('columns, share, stairs', [
+    (4, 0.5, [1, 3]), (4, 0.75, [1, 2, 3]), (4, 0.25, [3]), (4, 0.0, []),
+    (6, 4 / 6, [1, 2, 4, 5]), (6, 0.5, [1, 3, 5]), (1, 1.0, [0])])
+def test_the_stair_share_picks_evenly_spread_stair_columns(columns: int, share: float,
+                                                           stairs: list) -> None:
+    """``stair_share`` of each level's ``columns`` carry stair boxes, and only those."""
+    from training.terrain import build_terrain
 
-    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=share))
+    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, columns=columns,
+                                          stair_share=share))
     names = [mujoco.mj_id2name(terrain.model, mujoco.mjtObj.mjOBJ_GEOM, g)
              for g in range(terrain.model.ngeom)]
-    columns = sorted({int(n.split('_')[2]) for n in names if n and n.startswith('stairs_1_')})
-    assert columns == stairs and COLUMNS == 4
+    picked = sorted({int(n.split('_')[2]) for n in names if n and n.startswith('stairs_1_')})
+    assert picked == stairs and terrain.columns == columns
+    assert terrain.elevation.shape[1] == columns * terrain.elevation.shape[0] // 2
+
+
+def test_six_columns_give_three_climbing_one_descending_and_two_rough_tiles() -> None:
+    """The stage-3 mix that four columns cannot hold: the descent is the last stair tile."""
+    from training.terrain import build_terrain
+
+    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, columns=6,
+                                          stair_share=4 / 6, descent_share=0.25))
+    assert terrain.landing.shape == (2, 6)
+    assert [c for c in range(6) if terrain.landing[1, c] > 0] == [5]
+    assert terrain.landing[0].max() == 0.0  # level 0 has no rise
+
+
+def test_a_terrain_without_columns_is_refused() -> None:
+    from training.terrain import build_terrain
+
+    with pytest.raises(ValueError, match='columns'):
+        build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, columns=0))
 
 
 @pytest.mark.parametrize('field', ['stair_share', 'descent_share'])
