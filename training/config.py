@@ -210,7 +210,7 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: (``climb_angular_velocity``), so the descent keeps the pitch it needs.
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -1.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -1.0, 'climb_lin_vel_tracking': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)

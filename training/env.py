@@ -42,6 +42,15 @@ def decap_decay(global_step: int | float, gamma: float, k: float) -> float:
     return float(gamma ** (global_step / k))
 
 
+def _heading_to_world(quat: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Horizontal vectors (N, 2) of the heading frame (a command's) in the world frame,
+    through the yaw of the torso quaternions (N, 4) ``wxyz``."""
+    w, x, y, z = quat.T
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], axis=1)
+
+
 def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
     """Quaternion (N, 4) of a pure yaw (N,) (w, x, y, z)."""
     out = np.zeros((yaw.shape[0], 4))
@@ -402,7 +411,9 @@ class HexapodBatchEnv:
             last_last_action=self.last_last_action,
             torque=applied, qvel=qd, qacc=qacc, ref_foot_pos=ref.foot_pos,
             ref_height=ref.base_height, ref_gravity=ref.base_gravity,
-            ground_rise=self._ground_rise(pos, lin_world, under))
+            ground_rise=self._ground_rise(pos, lin_world[:, :2], under),
+            command_rise=self._ground_rise(pos, _heading_to_world(quat, self.command[:, :2]),
+                                           under))
         total, terms = compute_rewards(state, self.reward_cfg, self.dt)
         up_z = -gravity[:, 2]
         terminated = (height < cfg.min_height) | (up_z < cfg.min_up_z)
@@ -411,13 +422,13 @@ class HexapodBatchEnv:
         self.last_lin_body, self.last_ang_body = lin_body, ang_body
         return total, terms, terminated
 
-    def _ground_rise(self, pos: np.ndarray, lin_world: np.ndarray,
+    def _ground_rise(self, pos: np.ndarray, velocity: np.ndarray,
                      under: np.ndarray) -> np.ndarray:
-        """Ground ``climb_lookahead`` ahead along the torso's travel minus under it (N,);
-        0 for a robot that stands (under 2 cm/s)."""
-        vel = lin_world[:, :2]
-        speed = np.linalg.norm(vel, axis=1)
-        ahead = vel / np.maximum(speed, 1e-6)[:, None] * self.reward_cfg.climb_lookahead
+        """Ground ``climb_lookahead`` ahead along a horizontal world ``velocity`` (N, 2)
+        minus under the torso (N,); 0 where that velocity is under 2 cm/s (a robot that
+        stands, a command to stand)."""
+        speed = np.linalg.norm(velocity, axis=1)
+        ahead = velocity / np.maximum(speed, 1e-6)[:, None] * self.reward_cfg.climb_lookahead
         rise = self.terrain.ground_height(pos[:, :2] + ahead) - under
         return np.where(speed > 0.02, rise, 0.0)
 

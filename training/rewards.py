@@ -39,6 +39,8 @@ class RewardState:
     ref_height: np.ndarray  #: (N,) RTMG torso height reference
     ref_gravity: np.ndarray  #: (N, 3) RTMG orientation reference as projected gravity
     ground_rise: np.ndarray  #: (N,) ground ahead (along the torso's travel) minus under it (m)
+    #: (N,) ground ahead along the commanded direction minus under the torso (m)
+    command_rise: np.ndarray
 
 
 def _roll_pitch(gravity: np.ndarray) -> np.ndarray:
@@ -123,6 +125,13 @@ def climb_angular_velocity(s: RewardState, c: RewardConfig) -> np.ndarray:
     return np.sum(np.square(s.ang_vel[:, :2]), axis=1) * (s.ground_rise > c.climb_rise)
 
 
+def climb_lin_vel_tracking(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """The fine linear-velocity kernel while the ground ahead along the command rises more
+    than ``climb_rise``: keeping the speed up a riser pays on its own, where the blind
+    policy slows to 80 % of the command (a stalled robot scores 0, so it pays to move)."""
+    return lin_vel_tracking_fine(s, c) * (s.command_rise > c.climb_rise)
+
+
 def torque(s: RewardState, c: RewardConfig) -> np.ndarray:
     """|tau|^2."""
     return np.sum(np.square(s.torque), axis=1)
@@ -162,7 +171,7 @@ TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
         orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
         action_smoothing_2nd, vertical_velocity, base_angular_velocity,
-        climb_angular_velocity, torque,
+        climb_angular_velocity, climb_lin_vel_tracking, torque,
         joint_motion, foot_slip, foot_clearance, foot_landing)}
 
 

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import math
 import pathlib
 
 import mujoco
@@ -285,9 +286,21 @@ def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     pos = np.array([[x, center[1] + 0.1, 0.2]] * 3)
     vel = np.array([[0.15, 0.0, 0.0], [-0.15, 0.0, 0.0], [0.01, 0.0, 0.0]])
     under = env.terrain.ground_height(pos[:, :2])
-    rise = env._ground_rise(pos, vel, under)
+    rise = env._ground_rise(pos, vel[:, :2], under)
     assert rise[0] == pytest.approx(MAX_STAIR_RISE, abs=1e-6)
     assert rise[1] <= 0.0 and rise[2] == 0.0
+
+
+def test_a_command_turns_into_the_world_through_the_torsos_yaw() -> None:
+    """``command_rise`` looks along the command as the robot faces: forward for a robot
+    yawed +90 degrees is world +y (a tilted torso's yaw is still its heading)."""
+    from training.env import _heading_to_world
+
+    half = math.pi / 4
+    quat = np.array([[1.0, 0.0, 0.0, 0.0], [math.cos(half), 0.0, 0.0, math.sin(half)],
+                     [math.cos(0.1), math.sin(0.1), 0.0, 0.0]])  # identity, yaw 90, roll
+    xy = _heading_to_world(quat, np.array([[0.15, 0.0], [0.15, 0.05], [0.0, -0.1]]))
+    np.testing.assert_allclose(xy, [[0.15, 0.0], [-0.05, 0.15], [0.0, -0.1]], atol=1e-12)
 
 
 def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:

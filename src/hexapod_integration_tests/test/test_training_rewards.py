@@ -22,7 +22,8 @@ def state(**overrides) -> RewardState:
         last_action=np.zeros((n, 18)), last_last_action=np.zeros((n, 18)),
         torque=np.zeros((n, 18)), qvel=np.zeros((n, 18)), qacc=np.zeros((n, 18)),
         ref_foot_pos=np.zeros((n, 6, 3)), ref_height=np.array([0.135]),
-        ref_gravity=np.array([[0.0, 0.0, -1.0]]), ground_rise=np.zeros(n))
+        ref_gravity=np.array([[0.0, 0.0, -1.0]]), ground_rise=np.zeros(n),
+        command_rise=np.zeros(n))
     fields.update(overrides)
     return RewardState(**fields)
 
@@ -129,3 +130,15 @@ def test_climb_angular_velocity_counts_only_where_the_ground_ahead_rises() -> No
     for rise in (0.005, 0.0, -0.036):  # a low lip, flat ground, a descent: no cost
         flat = state(ang_vel=rates, ground_rise=np.array([rise]))
         assert term('climb_angular_velocity', flat) == 0.0
+
+
+def test_climb_lin_vel_tracking_pays_the_fine_kernel_only_where_the_command_climbs() -> None:
+    fields = dict(lin_vel=np.array([[0.12, 0.0, 0.0]]), command=np.array([[0.15, 0.0, 0.0]]))
+    fine = math.exp(-0.03 ** 2 / CFG.lin_vel_fine_sigma)
+    assert term('climb_lin_vel_tracking',
+                state(command_rise=np.array([0.036]), **fields)) == pytest.approx(fine)
+    # travelling up (ground_rise) does not count: the command's direction does
+    for rise in (0.005, 0.0, -0.036):
+        assert term('climb_lin_vel_tracking', state(command_rise=np.array([rise]),
+                                                    ground_rise=np.array([0.036]),
+                                                    **fields)) == 0.0
