@@ -207,12 +207,13 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: training/README.md.)
 #: (v6v: ``foot_landing`` -2.0 against the touchdown jolt stalled both stair courses and
 #: fell; off.) Policy v6w: the torso-rate penalty only while the ground ahead rises
-#: (``climb_angular_velocity``), so the descent keeps the pitch it needs. v7a: the fine
-#: speed kernel again while the ground ahead along the command rises
-#: (``climb_lin_vel_tracking``): every v6 policy slows to ~80 % of the command on risers.
+#: (``climb_angular_velocity``), so the descent keeps the pitch it needs. (v7a: the fine
+#: speed kernel again while the ground ahead along the command rises,
+#: ``climb_lin_vel_tracking`` 3.0: climbed no faster, 9/10 with a fall; off.) v7b: the
+#: climbing rate penalty four times v6w's (-1.0 weighs -0.008 per s of ~4 per s).
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -1.0, 'climb_lin_vel_tracking': 3.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -4.0, 'climb_lin_vel_tracking': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
