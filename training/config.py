@@ -210,10 +210,11 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: (``climb_angular_velocity``), so the descent keeps the pitch it needs. (v7a: the fine
 #: speed kernel again while the ground ahead along the command rises,
 #: ``climb_lin_vel_tracking`` 3.0: climbed no faster, 9/10 with a fall; off.) v7b: the
-#: climbing rate penalty four times v6w's (-1.0 weighs -0.008 per s of ~4 per s).
+#: climbing rate penalty four times v6w's (-1.0 weighs -0.008 per s of ~4 per s): calmer
+#: and slower, 2 stalls in 10 ascents; back to -1.0.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -4.0, 'climb_lin_vel_tracking': 0.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -1.0, 'climb_lin_vel_tracking': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -416,7 +417,9 @@ def default_config(smoke: bool = False) -> TrainConfig:
             vy_range=(-0.14, 0.14)),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3, columns=6,
                                     stair_share=4 / 6, descent_share=0.25))
-    stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
+    # v7c: 600 updates instead of 300: every reward change of v6t-v7b traded the ascent's
+    # speed against its calm along one line; does longer practice move the line itself?
+    stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=600)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
