@@ -410,16 +410,18 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # other way up (``descent_share``: v6w's descent stalled 3 of 10 on slippery feet): it
     # descended 10/10 and climbed 7/10 (v6y, every tile stairs with three up and one down,
     # lost the bumps and regained neither course). v6z: six columns per level, so v6w's
-    # three climbing tiles, v6x's descending one and two rough tiles fit together.
+    # three climbing tiles, v6x's descending one and two rough tiles fit together: both
+    # courses 10/10, but the ascent shook 15 % more than the baseline at its speed, where
+    # v6w's shook 8 % less (``training.stairs_frontier``). v7d: v6w's stage 3 (three
+    # climbing tiles in four, no descent tile) over a second seed: is its calm the recipe's?
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
             vy_range=(-0.14, 0.14)),
-        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3, columns=6,
-                                    stair_share=4 / 6, descent_share=0.25))
-    # v7c: 600 updates instead of 300: every reward change of v6t-v7b traded the ascent's
-    # speed against its calm along one line; does longer practice move the line itself?
-    stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=600)
+        terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
+                                    stair_share=0.75, descent_share=0.0))
+    # (v7c: 600 updates instead of 300, v6z continued: see training/README.md.)
+    stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
         stage1_env = dataclasses.replace(stage1_env, num_envs=8, episode_s=2.0)
         stage2_env = dataclasses.replace(stage2_env, num_envs=8, episode_s=2.0)
