@@ -209,9 +209,9 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: fell; off.) Policy v6w: the torso-rate penalty only while the ground ahead rises
 #: (``climb_angular_velocity``), so the descent keeps the pitch it needs. (v7a: the fine
 #: speed kernel again while the ground ahead along the command rises,
-#: ``climb_lin_vel_tracking`` 3.0: climbed no faster, 9/10 with a fall; off.) v7b: the
-#: climbing rate penalty four times v6w's (-1.0 weighs -0.008 per s of ~4 per s): calmer
-#: and slower, 2 stalls in 10 ascents; back to -1.0.)
+#: ``climb_lin_vel_tracking`` 3.0: climbed no faster, 9/10 with a fall; off. v7b: the
+#: climbing rate penalty four times v6w's, whose -1.0 weighs -0.008 per s against ~5 per s
+#: of the tracking terms: calmer and slower, 2 stalls in 10 ascents; back to -1.0.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
     'foot_landing': 0.0, 'climb_angular_velocity': -1.0, 'climb_lin_vel_tracking': 0.0}
@@ -246,10 +246,11 @@ class RewardConfig:
     centimetres before touchdown)."""
     climb_rise: float = 0.01
     """Rise (m) of the ground ``climb_lookahead`` ahead of the torso over which the robot
-    counts as climbing (``climb_angular_velocity``); a stair riser is 12-60 mm."""
+    counts as climbing (``climb_angular_velocity``, along its travel) or as commanded up
+    a riser (``climb_lin_vel_tracking``, along the command); a stair riser is 12-60 mm."""
     climb_lookahead: float = 0.12
-    """How far ahead of the torso, along its horizontal velocity, ``ground_rise`` looks (m):
-    about the front feet's reach."""
+    """How far ahead of the torso ``ground_rise`` (along its horizontal velocity) and
+    ``command_rise`` (along the command) look (m): about the front feet's reach."""
     scale_by_dt: bool = True
     """Multiply every term by the control period, as legged_gym and Playground do, so
     returns do not depend on the control rate."""

@@ -46,7 +46,7 @@ def _heading_to_world(quat: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Horizontal vectors (N, 2) of the heading frame (a command's) in the world frame,
     through the yaw of the torso quaternions (N, 4) ``wxyz``."""
     w, x, y, z = quat.T
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw = np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)  # any norm
     c, s = np.cos(yaw), np.sin(yaw)
     return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], axis=1)
 

@@ -10,8 +10,8 @@ asked for:
     python -m training.stairs_frontier training/results/*/stairs10_up.json
 
 prints, per file, the successful runs, their mean speed and oscillation, the slope
-(rad/s per m/s), the oscillation at ``--speed`` and how far that is below
-``--baseline-osc`` (the baseline's figure at that speed).
+(rad/s per m/s), the oscillation at ``--speed`` and how far that is above or below
+``--baseline-osc`` (both default to the position baseline's figures on ``--course``).
 """
 
 from __future__ import annotations
@@ -26,9 +26,8 @@ from typing import Sequence
 import numpy as np
 
 LOG = logging.getLogger('training.stairs_frontier')
-#: The position baseline on the ascent course (README's stairs table, 10 seeds).
-BASELINE_SPEED = 0.139
-BASELINE_OSC = 0.3174
+#: The position baseline per course, (speed m/s, oscillation rad/s): README's stairs table.
+BASELINES = {'stairs_up': (0.139, 0.3174), 'stairs_down': (0.096, 0.445)}
 #: Fewer successful runs than this fit no line.
 MIN_RUNS = 4
 
@@ -63,13 +62,18 @@ def frontier(report: dict, course: str, speed: float) -> Frontier | None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('files', nargs='+', type=pathlib.Path, help="make stairs' JSON files")
-    parser.add_argument('--course', default='stairs_up')
-    parser.add_argument('--speed', type=float, default=BASELINE_SPEED,
-                        help='speed (m/s) to read each line at (default: the baseline ascent)')
-    parser.add_argument('--baseline-osc', type=float, default=BASELINE_OSC,
-                        help='the baseline oscillation (rad/s) at that speed')
+    parser.add_argument('--course', default='stairs_up', choices=sorted(BASELINES))
+    parser.add_argument('--speed', type=float, default=None,
+                        help="speed (m/s) to read each line at (default: the baseline's on "
+                             'the course)')
+    parser.add_argument('--baseline-osc', type=float, default=None,
+                        help="the baseline oscillation (rad/s) at that speed (default: the "
+                             "baseline's on the course)")
     opts = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(message)s')
+    speed, osc = BASELINES[opts.course]
+    opts.speed = speed if opts.speed is None else opts.speed
+    opts.baseline_osc = osc if opts.baseline_osc is None else opts.baseline_osc
     LOG.info('%s, read at %.3f m/s against %.4f rad/s', opts.course, opts.speed,
              opts.baseline_osc)
     for path in opts.files:
@@ -77,10 +81,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if line is None:
             LOG.info('%s: no successful %s run', path, opts.course)
             continue
-        below = (1.0 - line.osc_at_speed / opts.baseline_osc) * 100.0
+        change = (line.osc_at_speed / opts.baseline_osc - 1.0) * 100.0
+        side = 'above' if change > 0 else 'below'
         LOG.info('%s: %d runs at %.3f m/s, osc %.4f; slope %.2f; at %.3f m/s %.4f '
-                 '(%+.1f %% below the baseline)', path, line.runs, line.mean_speed,
-                 line.mean_osc, line.slope, opts.speed, line.osc_at_speed, below)
+                 '(%.1f %% %s the baseline)', path, line.runs, line.mean_speed,
+                 line.mean_osc, line.slope, opts.speed, line.osc_at_speed, abs(change), side)
     return 0
 
 

@@ -131,7 +131,8 @@ def _is_stairs(column: int, config: TerrainConfig) -> bool:
 
 def _picked(index: int, share: float) -> bool:
     """Whether item ``index`` of a row is among ``share`` of them, spread evenly."""
-    # The tolerance keeps shares such as 2/3 exact: 3 * (2/3) must count 2, not 1.999.
+    # A guard: a share times an index that lands a rounding error under an integer
+    # (not seen for k/3, k/6, k/10 or k/100 shares) still counts that integer.
     return int((index + 1) * share + 1e-9) > int(index * share + 1e-9)
 
 

@@ -297,10 +297,18 @@ def test_a_command_turns_into_the_world_through_the_torsos_yaw() -> None:
     from training.env import _heading_to_world
 
     half = math.pi / 4
+    # yaw -60 degrees then pitch 0.3 rad (q = q_yaw * q_pitch), scaled to twice unit length
+    yaw, pitch = -math.pi / 3, 0.3
+    tilted = 2.0 * np.array([math.cos(yaw / 2) * math.cos(pitch / 2),
+                             -math.sin(yaw / 2) * math.sin(pitch / 2),
+                             math.cos(yaw / 2) * math.sin(pitch / 2),
+                             math.sin(yaw / 2) * math.cos(pitch / 2)])
     quat = np.array([[1.0, 0.0, 0.0, 0.0], [math.cos(half), 0.0, 0.0, math.sin(half)],
-                     [math.cos(0.1), math.sin(0.1), 0.0, 0.0]])  # identity, yaw 90, roll
-    xy = _heading_to_world(quat, np.array([[0.15, 0.0], [0.15, 0.05], [0.0, -0.1]]))
-    np.testing.assert_allclose(xy, [[0.15, 0.0], [-0.05, 0.15], [0.0, -0.1]], atol=1e-12)
+                     [math.cos(0.1), math.sin(0.1), 0.0, 0.0], tilted])  # roll 0.2 third
+    xy = _heading_to_world(quat, np.array([[0.15, 0.0], [0.15, 0.05], [0.0, -0.1],
+                                           [0.1, 0.0]]))
+    np.testing.assert_allclose(xy, [[0.15, 0.0], [-0.05, 0.15], [0.0, -0.1],
+                                    [0.05, -0.1 * math.sin(math.pi / 3)]], atol=1e-12)
 
 
 def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:

@@ -43,5 +43,13 @@ def test_the_command_line_reports_against_the_baseline(tmp_path, caplog) -> None
     empty.write_text(json.dumps({'courses': {}}))
     with caplog.at_level(logging.INFO, logger='training.stairs_frontier'):
         assert main([str(path), str(empty), '--speed', '0.15', '--baseline-osc', '0.4']) == 0
-    assert '0.3000 (+25.0 % below the baseline)' in caplog.text
+    assert '0.3000 (25.0 % below the baseline)' in caplog.text
     assert 'no successful stairs_up run' in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger='training.stairs_frontier'):
+        assert main([str(path)]) == 0  # the ascent baseline's own: 0.278 at 0.139 m/s
+    assert '0.2780 (12.4 % below the baseline)' in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger='training.stairs_frontier'):
+        assert main([str(path), '--baseline-osc', '0.2']) == 0
+    assert '(39.0 % above the baseline)' in caplog.text
