@@ -29,9 +29,8 @@ from training.config import TerrainConfig
 TILE_SIZE = 8.0
 #: Heightfield resolution (m per sample).
 RESOLUTION = 0.05
-#: Stair tread (m) and the largest rise (m) of the hardest stair level.
+#: Stair tread (m); the rise per level is ``TerrainConfig.stair_rise``.
 STAIR_TREAD = 0.28
-MAX_STAIR_RISE = 0.06
 #: Half-side of the flat square at a stair tile's centre (m).
 STAIR_LANDING = 0.6
 #: Steps of a stair tile from its landing to its edge (the last one reaches the edge).
@@ -145,13 +144,14 @@ def _is_descent(column: int, config: TerrainConfig) -> bool:
     return _picked(index, config.descent_share)
 
 
-def _stair_rise(level: int, levels: int) -> float:
-    return level / max(levels - 1, 1) * MAX_STAIR_RISE
+def _stair_rise(level: int, config: TerrainConfig) -> float:
+    low, high = config.stair_rise
+    return low + level / max(config.curriculum_levels - 1, 1) * (high - low)
 
 
 def _tile(level: int, levels: int, column: int, config: TerrainConfig, n: int) -> np.ndarray:
     if _is_stairs(column, config):
-        return _stairs(n, _stair_rise(level, levels), _is_descent(column, config))
+        return _stairs(n, _stair_rise(level, config), _is_descent(column, config))
     frac = level / max(levels - 1, 1)
     low, high = config.rough_height
     height = low + frac * (high - low)
@@ -168,6 +168,9 @@ def build_terrain(config: TerrainConfig) -> Terrain:
         raise ValueError(f"terrain kind must be 'flat', 'rough' or 'mixed', got {config.kind!r}")
     if config.columns < 1:
         raise ValueError(f'columns must be at least 1, got {config.columns}')
+    low, high = config.stair_rise
+    if not 0.0 <= low <= high:
+        raise ValueError(f'stair_rise must be 0 <= easiest <= hardest, got {config.stair_rise}')
     for name in ('stair_share', 'descent_share'):
         if not 0.0 <= getattr(config, name) <= 1.0:
             raise ValueError(f'{name} must be in [0, 1], got {getattr(config, name)}')
@@ -193,7 +196,7 @@ def build_terrain(config: TerrainConfig) -> Terrain:
     hfield.userdata = ((ground - low) / span).astype(np.float32).ravel()
     geom.pos = [0.0, 0.0, low]
     for level in range(levels):
-        rise = _stair_rise(level, levels)
+        rise = _stair_rise(level, config)
         for c in range(columns):
             if not _is_stairs(c, config) or rise <= 0.0:
                 continue
@@ -202,7 +205,7 @@ def build_terrain(config: TerrainConfig) -> Terrain:
                                                         _is_descent(c, config))):
                 spec.worldbody.add_geom(default=geom.classname, name=f'stairs_{level}_{c}_{k}',
                                         type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos)
-    landing = np.array([[_step_height(0, _stair_rise(lv, levels), True)
+    landing = np.array([[_step_height(0, _stair_rise(lv, config), True)
                          if _is_descent(c, config) else 0.0 for c in range(columns)]
                         for lv in range(levels)])
     return Terrain(spec.compile(), levels, columns, elevation, np.array([-half_x, -half_y]),

@@ -206,12 +206,22 @@ def test_a_share_outside_zero_to_one_is_refused(field: str, share: float) -> Non
         build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, **{field: share}))
 
 
+@pytest.mark.parametrize('rise', [(-0.01, 0.04), (0.05, 0.03)])
+def test_a_stair_rise_below_zero_or_falling_with_the_level_is_refused(rise) -> None:
+    from training.terrain import build_terrain
+
+    with pytest.raises(ValueError, match='stair_rise'):
+        build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2, stair_rise=rise))
+
+
 def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() -> None:
     """Stair tiles are box geoms, as the evaluation courses are (a heightfield riser is a
     5 cm ramp); the elevation grid that the height reward reads agrees with them."""
-    from training.terrain import MAX_STAIR_RISE, STAIR_LANDING, STAIR_TREAD, build_terrain
+    from training.terrain import STAIR_LANDING, STAIR_TREAD, build_terrain
 
-    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2))
+    rise = 0.045  # the hardest level's rise, not the default's
+    terrain = build_terrain(TerrainConfig(kind='mixed', curriculum_levels=2,
+                                          stair_rise=(0.01, rise)))
     model = terrain.model
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -229,8 +239,8 @@ def test_training_stairs_are_boxes_with_vertical_risers_at_the_logged_heights() 
     above, name_above = ray_height(riser + 0.005)
     assert name_below.startswith('stairs_') and name_above.startswith('stairs_')
     # a full rise within 1 cm of x: vertical, not a ramp
-    assert below == pytest.approx(MAX_STAIR_RISE, abs=1e-6)
-    assert above == pytest.approx(2 * MAX_STAIR_RISE, abs=1e-6)
+    assert below == pytest.approx(rise, abs=1e-6)
+    assert above == pytest.approx(2 * rise, abs=1e-6)
     for x in (0.0, 0.3, 0.74, 1.3, 2.14, 3.02):  # mid-tread: the logged height is the box's
         expected = terrain.ground_height(center[None] + np.array([[x, 0.1]]))[0]
         assert ray_height(x)[0] == pytest.approx(expected, abs=1e-6), x
@@ -242,13 +252,13 @@ def test_descent_tiles_stand_their_landing_on_top_and_spawn_their_robots_there()
     """``descent_share`` of the stair tiles fall outward from a raised landing (a box, so
     the physics has it), one rise per tread down to z = 0 at the edge; the robots of such
     a tile start on its landing, the others where they always did."""
-    from training.terrain import (MAX_STAIR_RISE, STAIR_LANDING, STAIR_STEPS, STAIR_TREAD,
-                                  build_terrain)
+    from training.terrain import STAIR_LANDING, STAIR_STEPS, STAIR_TREAD, build_terrain
 
     config = TerrainConfig(kind='mixed', curriculum_levels=2, stair_share=0.5,
                            descent_share=0.5)  # stair columns 1 and 3: 3 descends
     terrain = build_terrain(config)
-    top = STAIR_STEPS * MAX_STAIR_RISE
+    rise = config.stair_rise[1]
+    top = STAIR_STEPS * rise
     assert terrain.landing.tolist() == [[0.0] * 4, [0.0, 0.0, 0.0, top]]
     data = mujoco.MjData(terrain.model)
     mujoco.mj_forward(terrain.model, data)
@@ -259,7 +269,7 @@ def test_descent_tiles_stand_their_landing_on_top_and_spawn_their_robots_there()
                              1, -1, np.array([-1], dtype=np.int32))
         assert 2.0 - dist == pytest.approx(at_centre, abs=1e-6)
         first = terrain.ground_height(center[None] + [[STAIR_LANDING + STAIR_TREAD / 2, 0.0]])
-        expected = top - MAX_STAIR_RISE if column == 3 else MAX_STAIR_RISE
+        expected = top - rise if column == 3 else rise
         assert first[0] == pytest.approx(expected, abs=1e-6)
     env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=32, terrain=config),
                           RewardConfig(), seed=0)
@@ -274,7 +284,7 @@ def test_descent_tiles_stand_their_landing_on_top_and_spawn_their_robots_there()
 def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     """Facing a riser the ground ahead rises by it; walking away from it, or standing,
     it does not (``climb_angular_velocity`` counts only the first)."""
-    from training.terrain import MAX_STAIR_RISE, STAIR_LANDING, STAIR_TREAD
+    from training.terrain import STAIR_LANDING, STAIR_TREAD
 
     cfg = dataclasses.replace(SMALL, num_envs=3,
                               terrain=TerrainConfig(kind='mixed', curriculum_levels=2))
@@ -287,7 +297,7 @@ def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     vel = np.array([[0.15, 0.0, 0.0], [-0.15, 0.0, 0.0], [0.01, 0.0, 0.0]])
     under = env.terrain.ground_height(pos[:, :2])
     rise = env._ground_rise(pos, vel[:, :2], under)
-    assert rise[0] == pytest.approx(MAX_STAIR_RISE, abs=1e-6)
+    assert rise[0] == pytest.approx(cfg.terrain.stair_rise[1], abs=1e-6)
     assert rise[1] <= 0.0 and rise[2] == 0.0
 
 
