@@ -24,6 +24,7 @@ import numpy as np
 
 from hexapod_description.constants import (DEFAULT_JOINT_POS, LEG_NAMES, NUM_JOINTS, NUM_LEGS,
                                            SERVO_NO_LOAD_SPEED)
+from hexapod_description.frames import heading_to_world
 from hexapod_description.model import ModelIds, home_qpos, torque_speed_limit
 from hexapod_policy.observation import (DEFAULT_SPEC, OBS_DIM, ObservationSpec, add_noise,
                                         build_observation, quat_rotate_inverse,
@@ -40,15 +41,6 @@ LOG = logging.getLogger('training.env')
 def decap_decay(global_step: int | float, gamma: float, k: float) -> float:
     """``gamma^(t/k)``: the weight of the DecAP prior after ``t`` policy steps."""
     return float(gamma ** (global_step / k))
-
-
-def _heading_to_world(quat: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Horizontal vectors (N, 2) of the heading frame (a command's) in the world frame,
-    through the yaw of the torso quaternions (N, 4) ``wxyz``."""
-    w, x, y, z = quat.T
-    yaw = np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)  # any norm
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], axis=1)
 
 
 def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
@@ -412,7 +404,7 @@ class HexapodBatchEnv:
             torque=applied, qvel=qd, qacc=qacc, ref_foot_pos=ref.foot_pos,
             ref_height=ref.base_height, ref_gravity=ref.base_gravity,
             ground_rise=self._ground_rise(pos, lin_world[:, :2], under),
-            command_rise=self._ground_rise(pos, _heading_to_world(quat, self.command[:, :2]),
+            command_rise=self._ground_rise(pos, heading_to_world(quat, self.command[:, :2]),
                                            under))
         total, terms = compute_rewards(state, self.reward_cfg, self.dt)
         up_z = -gravity[:, 2]

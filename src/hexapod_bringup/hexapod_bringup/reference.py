@@ -14,9 +14,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from hexapod_description.frames import yaw_of
 from hexapod_bringup.graph import GraphError, GraphSpec, NodeSpec, node_parameters
 from hexapod_bringup.scenario import (HeadingHold, Recording, Segment, command_at,
-                                      profile_duration, yaw_of)
+                                      profile_duration)
 from hexapod_policy.config import PARAMETERS, NodeConfig
 from hexapod_policy.controller import PolicyController
 from hexapod_policy.runner import InferenceStatus, PolicyRunner

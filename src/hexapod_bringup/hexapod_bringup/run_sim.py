@@ -39,6 +39,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from hexapod_description.diagnostics import DIAGNOSTICS_TOPIC, Level, status_namespace, \
     values_of
+from hexapod_description.frames import yaw_of
 from hexapod_description.model import STAIRS_COURSES
 from hexapod_description.realtime import RealtimeError, RealtimeSettings
 from hexapod_bringup.graph import RECORDER_NAME, GraphError, GraphRunner, GraphSpec, \
@@ -48,7 +49,7 @@ from hexapod_bringup.plot import plot_recording, recording_from_bag
 from hexapod_bringup.scenario import (DEFAULT_PROFILE, HeadingHold, Recording, Segment,
                                       StateChanges,
                                       command_at, compute_report, plot_tracking,
-                                      profile_duration, segment_speeds, yaw_of)
+                                      profile_duration, segment_speeds)
 
 LOG = logging.getLogger('run_sim')
 SCENES = ('flat', 'rough', 'stairs_down', 'stairs_up')

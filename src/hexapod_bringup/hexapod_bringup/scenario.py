@@ -54,12 +54,6 @@ def command_at(profile: Sequence[Segment], t: float) -> tuple[float, float, floa
     return (0.0, 0.0, 0.0)
 
 
-def yaw_of(quat_wxyz: Sequence[float] | np.ndarray) -> float:
-    """Heading (rad) of a unit quaternion (w, x, y, z) about world z."""
-    w, x, y, z = quat_wxyz
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 @dataclasses.dataclass(frozen=True)
 class HeadingHold:
     """An operator who keeps the robot on a course's centre line (world y = 0, heading +x).

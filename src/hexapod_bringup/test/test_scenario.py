@@ -78,7 +78,7 @@ def test_segment_speeds_average_each_segment_after_its_settling_time() -> None:
 
 
 def test_heading_hold_steers_back_to_the_centre_line_within_its_limit() -> None:
-    from hexapod_bringup.scenario import HeadingHold, yaw_of
+    from hexapod_bringup.scenario import HeadingHold
 
     op = HeadingHold()
     assert op.command((0.15, 0.0, 0.0), 0.0, 0.0) == (0.15, 0.0, 0.0)  # on the line
@@ -91,6 +91,3 @@ def test_heading_hold_steers_back_to_the_centre_line_within_its_limit() -> None:
     assert op.command((0.0, 0.0, 0.2), 0.0, 0.0)[2] == pytest.approx(0.2)
     assert op.command((0.0, 0.0, 0.0), 0.0, 2 * math.pi - 0.1)[2] == pytest.approx(0.15)
     assert op.command((0.0, 0.0, 0.0), 0.0, math.pi - 0.05)[2] == pytest.approx(-0.3)
-    half = math.sqrt(0.5)
-    assert yaw_of((half, 0.0, 0.0, half)) == pytest.approx(math.pi / 2)
-    assert yaw_of((1.0, 0.0, 0.0, 0.0)) == 0.0

@@ -10,17 +10,13 @@ import numpy as np
 import pytest
 
 from hexapod_description.constants import HOME_TORSO_HEIGHT
+from hexapod_description.frames import yaw_of
 from hexapod_rtmg.generator import Rtmg
 from hexapod_sim_bridge.sim_core import SimConfig, SimCore
 
 DURATION_S = 10.0
 #: The torso may sag under the PD's steady-state error but never approach the ground.
 HEIGHT_FLOOR = 0.6 * HOME_TORSO_HEIGHT
-
-
-def yaw_of(quat: np.ndarray) -> float:
-    w, x, y, z = quat
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def walk(command: tuple[float, float, float]) -> dict:

@@ -2,7 +2,6 @@
 
 import dataclasses
 import json
-import math
 import pathlib
 
 import mujoco
@@ -299,26 +298,6 @@ def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     rise = env._ground_rise(pos, vel[:, :2], under)
     assert rise[0] == pytest.approx(cfg.terrain.stair_rise[1], abs=1e-6)
     assert rise[1] <= 0.0 and rise[2] == 0.0
-
-
-def test_a_command_turns_into_the_world_through_the_torsos_yaw() -> None:
-    """``command_rise`` looks along the command as the robot faces: forward for a robot
-    yawed +90 degrees is world +y (a tilted torso's yaw is still its heading)."""
-    from training.env import _heading_to_world
-
-    half = math.pi / 4
-    # yaw -60 degrees then pitch 0.3 rad (q = q_yaw * q_pitch), scaled to twice unit length
-    yaw, pitch = -math.pi / 3, 0.3
-    tilted = 2.0 * np.array([math.cos(yaw / 2) * math.cos(pitch / 2),
-                             -math.sin(yaw / 2) * math.sin(pitch / 2),
-                             math.cos(yaw / 2) * math.sin(pitch / 2),
-                             math.sin(yaw / 2) * math.cos(pitch / 2)])
-    quat = np.array([[1.0, 0.0, 0.0, 0.0], [math.cos(half), 0.0, 0.0, math.sin(half)],
-                     [math.cos(0.1), math.sin(0.1), 0.0, 0.0], tilted])  # roll 0.2 third
-    xy = _heading_to_world(quat, np.array([[0.15, 0.0], [0.15, 0.05], [0.0, -0.1],
-                                           [0.1, 0.0]]))
-    np.testing.assert_allclose(xy, [[0.15, 0.0], [-0.05, 0.15], [0.0, -0.1],
-                                    [0.05, -0.1 * math.sin(math.pi / 3)]], atol=1e-12)
 
 
 def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:
