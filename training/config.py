@@ -38,6 +38,15 @@ class CommandConfig:
     and a uniform draw gives few of them."""
     small_command_scale: tuple[float, float] = (0.15, 0.45)
     """Range of the scale applied to a small command (a uniform draw per command)."""
+    climb_course_prob: float = 0.0
+    """Probability that a robot on a climbing stair tile gets the ascent course's command
+    instead of the draw above: forward at ``climb_course_vx``, no strafe, a steering yaw
+    rate within ``climb_course_wz``. The course climbs forward at 0.15 m/s, which the
+    draw above gives about one stair robot in thirteen (0: no such commands)."""
+    climb_course_vx: tuple[float, float] = (0.12, 0.2)
+    """Forward speed range of a course command (m/s)."""
+    climb_course_wz: tuple[float, float] = (-0.1, 0.1)
+    """Yaw-rate range of a course command (rad/s): an operator steering on the course."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -209,6 +209,12 @@ class HexapodBatchEnv:
         small = np.flatnonzero(self.rng.random(k) < c.small_command_prob)
         cmd[small] *= self.rng.uniform(*c.small_command_scale, (small.size, 1))
         cmd[self.rng.random(k) < c.standing_prob] = 0.0
+        if c.climb_course_prob > 0.0:  # drawn only then: older configs keep their streams
+            course = (self.terrain.climbing[self.column[idx]]
+                      & (self.rng.random(k) < c.climb_course_prob))
+            m = int(course.sum())
+            cmd[course] = np.stack([self.rng.uniform(*c.climb_course_vx, m), np.zeros(m),
+                                    self.rng.uniform(*c.climb_course_wz, m)], axis=1)
         self.command[idx] = cmd
         self.cmd_steps[idx] = 0
 

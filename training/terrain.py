@@ -48,6 +48,8 @@ class Terrain:
     origin: np.ndarray  #: (2,) world x, y of elevation[0, 0]
     #: (levels, columns) height of each tile's spawn landing: 0 but on descent tiles
     landing: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, 1)))
+    #: (columns,) the column's tiles are stairs climbed outward from their spawn landing
+    climbing: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(1, dtype=bool))
 
     def landing_height(self, level: np.ndarray, column: np.ndarray) -> np.ndarray:
         """Height (N,) of the landing the robots of tiles (level, column) spawn on."""
@@ -208,5 +210,7 @@ def build_terrain(config: TerrainConfig) -> Terrain:
     landing = np.array([[_step_height(0, _stair_rise(lv, config), True)
                          if _is_descent(c, config) else 0.0 for c in range(columns)]
                         for lv in range(levels)])
+    climbing = np.array([_is_stairs(c, config) and not _is_descent(c, config)
+                         for c in range(columns)])
     return Terrain(spec.compile(), levels, columns, elevation, np.array([-half_x, -half_y]),
-                   landing)
+                   landing, climbing)

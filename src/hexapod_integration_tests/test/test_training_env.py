@@ -189,6 +189,28 @@ def test_six_columns_give_three_climbing_one_descending_and_two_rough_tiles() ->
     assert terrain.landing[0].max() == 0.0  # level 0 has no rise
 
 
+def test_robots_on_climbing_tiles_get_the_courses_command_at_its_probability() -> None:
+    """``climb_course_prob`` 1: every robot on a climbing tile walks forward at the course's
+    speed with at most a steering yaw rate; those on rough and descending tiles keep the
+    full draw (backward, sideways, fast turns among them)."""
+    from training.config import CommandConfig
+
+    terrain = TerrainConfig(kind='mixed', curriculum_levels=2, columns=6,
+                            stair_share=4 / 6, descent_share=0.25)  # climbing: 1, 2, 4
+    commands = dataclasses.replace(CommandConfig(), climb_course_prob=1.0, standing_prob=0.0)
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=64, terrain=terrain,
+                                              commands=commands), RewardConfig(), seed=3)
+    assert env.terrain.climbing.tolist() == [False, True, True, False, True, False]
+    on = env.terrain.climbing[env.column]
+    assert on.any() and (~on).any()
+    cmd = env.command
+    assert np.all((cmd[on, 0] >= 0.12) & (cmd[on, 0] <= 0.2))
+    assert np.all(cmd[on, 1] == 0.0) and np.all(np.abs(cmd[on, 2]) <= 0.1)
+    off = cmd[~on]
+    assert (off[:, 0] < 0.0).any() and (np.abs(off[:, 1]) > 0.0).all()
+    assert (np.abs(off[:, 2]) > 0.1).any()
+
+
 def test_a_terrain_without_columns_is_refused() -> None:
     from training.terrain import build_terrain
 
