@@ -322,6 +322,30 @@ def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     assert rise[1] <= 0.0 and rise[2] == 0.0
 
 
+def test_the_climb_speed_term_pays_where_the_command_faces_a_riser() -> None:
+    """The env wires ``command_rise`` through the torso's heading: of three robots before a
+    riser, the one commanded towards it and the one turned round and commanded backwards
+    towards it are paid by ``climb_lin_vel_tracking``; the one commanded away is not."""
+    from training.terrain import STAIR_LANDING, STAIR_TREAD
+
+    terrain = TerrainConfig(kind='mixed', curriculum_levels=2)  # column 1: stairs
+    rewards = RewardConfig(weights={'climb_lin_vel_tracking': 1.0},
+                           lin_vel_fine_sigma=100.0)  # the kernel ~1: only the gate counts
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=3, terrain=terrain), rewards,
+                          seed=0)
+    center = env.terrain.tile_center(np.array([1]), np.array([1]))[0]
+    x = center[0] + STAIR_LANDING + STAIR_TREAD - 0.05  # on step 1, before step 2's riser
+    a, idx = env.ids.root_qpos_adr, np.arange(3)
+    env.qpos[:, a:a + 2] = [x, center[1] + 0.1]
+    env.qpos[:, a + 2] = env.home[a + 2] + terrain.stair_rise[1] + 0.005
+    env.qpos[:, a + 3:a + 7] = [[1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    env.batch.forward(idx)
+    env.command[:] = [[0.15, 0.0, 0.0], [-0.15, 0.0, 0.0], [-0.15, 0.0, 0.0]]
+    env.step(np.zeros((3, NUM_JOINTS)))
+    paid = env.episode_sums['climb_lin_vel_tracking']
+    assert paid[0] > 0.0 and paid[2] > 0.0 and paid[1] == 0.0
+
+
 def test_a_fine_tune_starts_its_robots_spread_over_the_curriculum() -> None:
     """Stage 3 continues stage 2's terrain curriculum instead of restarting it on level 0."""
     def levels(initial_level_max: int) -> np.ndarray:
