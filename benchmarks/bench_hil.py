@@ -328,16 +328,31 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
 
 _STALL = re.compile(r'stall: (\w+) held up ([0-9.]+) ms')
 _STALL_AT = re.compile(r'stall: (\w+) held up ([0-9.]+) ms, .*\(monotonic ([0-9.]+) s\)')
+_GC_AT = re.compile(r'gc pause: gen(\d) ([0-9.]+) ms in the simulator, .*\(monotonic ([0-9.]+) s\)')
+
+
+def _gc_pauses(text: str) -> list[tuple[float, float]]:
+    """(monotonic start, length s) of each collector pause hil_sim logged."""
+    return [(float(m[3]), float(m[2]) / 1e3) for m in map(_GC_AT.search, text.splitlines())
+            if m]
+
+
+def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Seconds two (start, length) intervals share."""
+    return max(0.0, min(a[0] + a[1], b[0] + b[1]) - max(a[0], b[0]))
 
 
 def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
                        start: float) -> list[dict]:
     """Each stall hil_sim logged during the soak, with what the simulator's process and
     the CPUs did meanwhile: **steal** when one CPU lost at least half the stall to the
-    hypervisor, **starved** when the process's threads waited that long in the run queue,
-    **blocked** otherwise (asleep: a lock, a pipe, uninterruptible I/O)."""
+    hypervisor, **gc** when a collection in the simulator's process (which holds the GIL
+    every wire thread needs) covered half of it, **starved** when the process's threads
+    waited that long in the run queue, **blocked** otherwise (asleep: a lock, a pipe,
+    uninterruptible I/O)."""
     found = []
     text = log.read_text(errors='replace') if log.exists() else ''
+    collections = _gc_pauses(text)
     for match in map(_STALL_AT.search, text.splitlines()):
         if not match or float(match[3]) < start:
             continue
@@ -345,11 +360,13 @@ def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
         lost = steal.steal_ms(at, at + length)
         on_cpu, waiting = (sched.during('hil_sim_core', at, at + length)
                            if 'hil_sim_core' in sched.pids else (0.0, 0.0))
+        in_gc = sum(_overlap((at, length), pause) for pause in collections)
         kind = ('steal' if lost and max(lost) >= 500 * length else
+                'gc' if in_gc >= 0.5 * length else
                 'starved' if waiting > 0.5 * length else 'blocked')
         found.append({'thread': match[1], 'ms': float(match[2]), 't_s': round(at - start, 3),
                       'kind': kind, 'steal_ms': lost, 'on_cpu_ms': round(on_cpu * 1e3, 1),
-                      'run_queue_ms': round(waiting * 1e3, 1)})
+                      'run_queue_ms': round(waiting * 1e3, 1), 'gc_ms': round(in_gc * 1e3, 1)})
     return found
 
 

@@ -21,6 +21,7 @@ a robot is better off slower than not running. No rclpy here.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import ctypes.util
 import dataclasses
@@ -201,6 +202,10 @@ def refreeze(settings: RealtimeSettings, moment: str) -> list[str]:
     return [f'gc frozen after {moment}: {after} objects ({after - before} new)']
 
 
+#: Long pauses :class:`GcPauses` keeps for :meth:`GcPauses.unread_long` between reads.
+LONG_PAUSES_KEPT = 100
+
+
 class GcPauses:
     """Times the garbage collector's pauses in this process (``gc.callbacks``).
 
@@ -219,6 +224,10 @@ class GcPauses:
         self.over_5ms = 0  #: pauses longer than 5 ms (a tenth of a 50 Hz period)
         self.freezes = 0  #: collections of :func:`refreeze`
         self.freeze_max_s = 0.0  #: the longest of them (s)
+        #: (clock time it ended, length s, generation) of each pause over 5 ms not yet
+        #: taken by :meth:`unread_long`, the latest ``LONG_PAUSES_KEPT``
+        self.long_pauses: collections.deque[tuple[float, float, int]] = collections.deque(
+            maxlen=LONG_PAUSES_KEPT)
 
     def install(self) -> 'GcPauses':
         if self._on_gc not in gc.callbacks:
@@ -246,7 +255,17 @@ class GcPauses:
         if pause > max(self.max_s):
             self.longest_at = now
         self.max_s[generation] = max(self.max_s[generation], pause)
-        self.over_5ms += pause > 0.005
+        if pause > 0.005:
+            self.over_5ms += 1
+            self.long_pauses.append((now, pause, generation))
+
+    def unread_long(self) -> list[tuple[float, float, int]]:
+        """The pauses over 5 ms since the last call, oldest first (for a log that lines
+        them up with a loop's stalls)."""
+        taken = []
+        while self.long_pauses:
+            taken.append(self.long_pauses.popleft())
+        return taken
 
     def summary(self) -> str:
         """``gen0 120 (max 0.4 ms), gen1 11 (max 0.9 ms), gen2 1 (max 31.0 ms), 1 over 5 ms;

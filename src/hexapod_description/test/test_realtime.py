@@ -218,6 +218,11 @@ def test_gc_pauses_are_timed_per_generation_on_the_given_clock() -> None:
     assert pauses.max_s[2] == pytest.approx(0.007) and pauses.over_5ms >= 2
     assert pauses.longest_at is not None
     assert 'gen2' in pauses.summary() and '7.0 ms' in pauses.summary()
+    long = pauses.unread_long()  # each over 5 ms, with its end and generation, once
+    assert len(long) == pauses.over_5ms and {g for _, _, g in long} >= {0, 2}
+    assert all(length == pytest.approx(0.007) for _, length, _ in long)
+    assert [end for end, _, _ in long] == sorted(end for end, _, _ in long)
+    assert pauses.unread_long() == []
     counted = list(pauses.counts)
     gc.collect()  # removed: not counted any more
     assert pauses.counts == counted

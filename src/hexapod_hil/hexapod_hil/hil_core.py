@@ -35,6 +35,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hexapod_description.gaps import GapMeter
+from hexapod_description.realtime import GcPauses
 from hexapod_driver.emulator import FaultConfig
 from hexapod_driver.joint_map import JointMap
 from hexapod_driver.units import ServoModel as UnitsModel
@@ -137,6 +138,9 @@ class HilSim:
         self.imu = EbimuEmulator(self.motion, config.imu_axis_remap, seed=config.sensor_seed,
                                  link=config.imu_link, history_length=0)
         self.stats = HilStats()
+        #: the collector's pauses in the simulator's process, where the process installs
+        #: one (``hil_process``): a pause holds the GIL, so every wire thread waits it out
+        self.gc_pauses: GcPauses | None = None
         #: where real time was lost: the physics loop's gaps and its slow steps (the
         #: emulators keep their own, ``bus.loop_gaps`` and ``imu.late_lines``)
         self.loop_gaps = GapMeter(config.stall_s)
@@ -266,6 +270,12 @@ class HilSim:
             'watchdog_expiries': self.stats.watchdog_expiries,
             #: (monotonic time, ID, silence s) of the expiries since the last status
             'new_watchdog_expiries': expiries,
+            #: collections: (count, longest s) per generation; pauses over 5 ms since the
+            #: last status as (monotonic end, length s, generation)
+            'gc': ({f'gen{g}': (n, m) for g, (n, m) in
+                    enumerate(zip(self.gc_pauses.counts, self.gc_pauses.max_s))}
+                   if self.gc_pauses else {}),
+            'new_gc_pauses': self.gc_pauses.unread_long() if self.gc_pauses else [],
         }
 
     def set_missing_ids(self, ids: Sequence[int]) -> FaultConfig:

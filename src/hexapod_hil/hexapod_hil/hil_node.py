@@ -91,6 +91,13 @@ PARAMETERS = ParamTable(
     ))
 
 
+def gc_pause_line(end: float, length: float, generation: int, offset: float) -> str:
+    """The log line of one collector pause in the simulator's process, ended at monotonic
+    ``end`` (``offset``: wall minus monotonic time); ``bench_hil`` lines stalls up with it."""
+    return (f'gc pause: gen{generation} {length * 1e3:.1f} ms in the simulator, from wall '
+            f'time {end - length + offset:.3f} s (monotonic {end - length:.3f} s)')
+
+
 class HilSimNode(Node):
     """Builds and runs the simulator; publishes ground truth and diagnostics."""
 
@@ -172,13 +179,18 @@ class HilSimNode(Node):
             self.get_logger().warning(
                 f'stall: {name} held up {gap.length * 1e3:.1f} ms, from wall time '
                 f'{gap.start + offset:.3f} s (monotonic {gap.start:.3f} s)')
+        for end, length, generation in status['new_gc_pauses']:
+            self.get_logger().warning(gc_pause_line(end, length, generation, offset))
         for at, dxl_id, silence in status['new_watchdog_expiries']:
             self.get_logger().warning(
                 f'bus watchdog of ID {dxl_id} expired: no instruction for '
                 f'{silence * 1e3:.1f} ms, at wall time {at + offset:.3f} s '
                 f'(monotonic {at:.3f} s)')
-        return {f'{name}_{key}': value for name, (count, longest) in status['stalls'].items()
-                for key, value in (('stalls', count), ('max_ms', round(longest * 1e3, 2)))}
+        stalls = {f'{name}_{key}': value for name, (count, longest) in status['stalls'].items()
+                  for key, value in (('stalls', count), ('max_ms', round(longest * 1e3, 2)))}
+        collections = {f'gc_{gen}_{key}': value for gen, (count, longest) in status['gc'].items()
+                       for key, value in (('count', count), ('max_ms', round(longest * 1e3, 2)))}
+        return {**stalls, **collections}
 
     def _publish_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9

@@ -77,6 +77,7 @@ def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> No
         conn.send(('error', f'{type(exc).__name__}: {exc}'))
         return
     notes += realtime.settle_gc(settings) + realtime.raise_priority(settings)
+    sim.gc_pauses = realtime.GcPauses().install()  # after the freeze's own collection
     conn.send(('ready', notes))
     try:
         while True:

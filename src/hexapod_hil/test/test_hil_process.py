@@ -62,6 +62,11 @@ def test_the_child_runs_the_simulator_and_answers_over_the_pipe(links) -> None:
             assert comm.read_text().strip() == CHILD_NAME
         assert set(status['stalls']) == {'physics_loop', 'physics_step', 'bus_loop',
                                          'imu_line'}
+        # the child times its own collections (a pause holds every wire thread); its loop
+        # frees what it allocates, so it may not have collected yet
+        assert set(status['gc']) == {'gen0', 'gen1', 'gen2'}
+        assert all(count >= 0 and longest >= 0.0 for count, longest in status['gc'].values())
+        assert isinstance(status['new_gc_pauses'], list)
         assert status['torque_enabled_ids'] == [], 'the servos start limp'
         sim.set_missing_ids([7])
         assert sim.status()['missing_ids'] == [7]
