@@ -328,7 +328,8 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
 
 _STALL = re.compile(r'stall: (\w+) held up ([0-9.]+) ms')
 _STALL_AT = re.compile(r'stall: (\w+) held up ([0-9.]+) ms, .*\(monotonic ([0-9.]+) s\)')
-_GC_AT = re.compile(r'gc pause: gen(\d) ([0-9.]+) ms in the simulator, .*\(monotonic ([0-9.]+) s\)')
+_GC_AT = re.compile(r'gc pause: gen(\d) ([0-9.]+) ms in the simulator, '
+                    r'.*\(monotonic ([0-9.]+) s\)')
 
 
 def _gc_pauses(text: str) -> list[tuple[float, float]]:
