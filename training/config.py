@@ -430,15 +430,16 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # climbing tiles in four, no descent tile) over a second seed: is its calm the recipe's?
     # v7e: v6w's stage 3 with stair rises 0-45 mm (9 mm a level: level 4 is the course's
     # 36 mm) instead of 0-60 mm: it stalled at the course's risers (1/10) and fell on flat
-    # ground. v7f: the other way, 0-75 mm (15 mm a level): is the course's 36 mm easier
-    # for a policy that practised higher risers?
+    # ground. v7f: the other way, 0-75 mm (15 mm a level): 7/10, slower and shakier; back
+    # to 0-60 mm. v7g: half the robots on climbing tiles get the ascent course's command
+    # (``climb_course_prob``: forward 0.12-0.2 m/s, a steering yaw rate), where the
+    # uniform draw gave one in thirteen: more practice of the course's climb, faster?
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
-            vy_range=(-0.14, 0.14)),
+            vy_range=(-0.14, 0.14), climb_course_prob=0.5),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
-                                    stair_share=0.75, descent_share=0.0,
-                                    stair_rise=(0.0, 0.075)))
+                                    stair_share=0.75, descent_share=0.0))
     # (v7c: 600 updates instead of 300, v6z continued: see training/README.md.)
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
