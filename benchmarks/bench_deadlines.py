@@ -54,13 +54,27 @@ def _schedstat(pid: int) -> tuple[float, float] | None:
     return on_cpu, waiting
 
 
-class Sampler(threading.Thread):
-    """Samples (time, on-CPU s, run-queue s) of each named process every SAMPLE_S."""
+def _thread_schedstat(pid: int, tid: int) -> tuple[float, float] | None:
+    """(s on CPU, s waiting in the run queue) of one thread (None: gone)."""
+    try:
+        with open(f'/proc/{pid}/task/{tid}/schedstat') as f:
+            run, wait, _ = f.read().split()
+    except (OSError, ValueError):
+        return None
+    return int(run) * 1e-9, int(wait) * 1e-9
 
-    def __init__(self, pids: dict[str, int]) -> None:
+
+class Sampler(threading.Thread):
+    """Samples (time, on-CPU s, run-queue s) of each named process every SAMPLE_S, and of
+    each named thread (``threads``: name -> (pid, tid))."""
+
+    def __init__(self, pids: dict[str, int],
+                 threads: dict[str, tuple[int, int]] | None = None) -> None:
         super().__init__(daemon=True)
         self.pids = pids
-        self.samples: dict[str, list[tuple[float, float, float]]] = {n: [] for n in pids}
+        self.threads = dict(threads or {})
+        self.samples: dict[str, list[tuple[float, float, float]]] = {
+            n: [] for n in [*pids, *self.threads]}
         self.running = True
 
     def run(self) -> None:
@@ -68,6 +82,10 @@ class Sampler(threading.Thread):
             now = time.monotonic()
             for name, pid in self.pids.items():
                 stat = _schedstat(pid)
+                if stat is not None:
+                    self.samples[name].append((now, *stat))
+            for name, (pid, tid) in self.threads.items():
+                stat = _thread_schedstat(pid, tid)
                 if stat is not None:
                     self.samples[name].append((now, *stat))
             time.sleep(SAMPLE_S)

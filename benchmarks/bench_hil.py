@@ -255,7 +255,8 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
             steal = StealSampler()
             steal.start()
             sched = Sampler({'hil_sim_core': pids['hil_sim_core']}
-                            if 'hil_sim_core' in pids else {})
+                            if 'hil_sim_core' in pids else {},
+                            child_threads(pids.get('hil_sim_core')))
             sched.start()
             probe.history.clear()
             next_rss, next_cmd = start + 60.0, start
@@ -343,6 +344,25 @@ def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
     return max(0.0, min(a[0] + a[1], b[0] + b[1]) - max(a[0], b[0]))
 
 
+def child_threads(pid: int | None) -> dict[str, tuple[int, int]]:
+    """``{'<comm>:<tid>': (pid, tid)}`` of the simulator child's threads (the child names
+    its wire threads after their Python names), for a per-thread :class:`Sampler`."""
+    if pid is None:
+        return {}
+    found = {}
+    try:
+        tids = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return {}
+    for tid in tids:
+        try:
+            comm = pathlib.Path(f'/proc/{pid}/task/{tid}/comm').read_text().strip()
+        except OSError:
+            continue
+        found[f'{comm}:{tid}'] = (pid, int(tid))
+    return found
+
+
 def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
                        start: float) -> list[dict]:
     """Each stall hil_sim logged during the soak, with what the simulator's process and
@@ -362,12 +382,16 @@ def _attributed_stalls(log: pathlib.Path, steal: StealSampler, sched: Sampler,
         on_cpu, waiting = (sched.during('hil_sim_core', at, at + length)
                            if 'hil_sim_core' in sched.pids else (0.0, 0.0))
         in_gc = sum(_overlap((at, length), pause) for pause in collections)
+        # which of the child's threads ran meanwhile (ms on a CPU, over 1 ms only)
+        threads = {name: round(ms, 1) for name in sched.threads
+                   if (ms := sched.during(name, at, at + length)[0] * 1e3) > 1.0}
         kind = ('steal' if lost and max(lost) >= 500 * length else
                 'gc' if in_gc >= 0.5 * length else
                 'starved' if waiting > 0.5 * length else 'blocked')
         found.append({'thread': match[1], 'ms': float(match[2]), 't_s': round(at - start, 3),
                       'kind': kind, 'steal_ms': lost, 'on_cpu_ms': round(on_cpu * 1e3, 1),
-                      'run_queue_ms': round(waiting * 1e3, 1), 'gc_ms': round(in_gc * 1e3, 1)})
+                      'run_queue_ms': round(waiting * 1e3, 1), 'gc_ms': round(in_gc * 1e3, 1),
+                      'threads_on_cpu_ms': threads})
     return found
 
 

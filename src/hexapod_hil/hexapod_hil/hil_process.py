@@ -58,6 +58,24 @@ def _name_process(name: str) -> None:
         pass
 
 
+def _name_threads() -> dict[int, str]:
+    """Give each Python thread of this process its Python name in the kernel too
+    (``/proc/<pid>/task/<tid>/comm``, at most 15 bytes), so a per-thread sampler tells the
+    physics from the bus loop; returns ``{tid: name}``."""
+    named = {}
+    for thread in threading.enumerate():
+        tid = thread.native_id
+        if tid is None or thread is threading.main_thread():
+            continue
+        try:
+            with open(f'/proc/self/task/{tid}/comm', 'w') as comm:
+                comm.write(thread.name[:15])
+            named[tid] = thread.name[:15]
+        except OSError:  # not Linux, or the thread ended meanwhile
+            pass
+    return named
+
+
 def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> None:
     """The child: build the simulator, then answer requests until told to stop or the
     parent's end of the pipe closes."""
@@ -94,6 +112,8 @@ def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> No
             except Exception as exc:  # the parent raises it as its own
                 conn.send(('raise', (type(exc).__name__, str(exc))))
                 continue
+            if method == 'start':
+                _name_threads()
             conn.send(('ok', result))
             if method == 'stop':
                 return

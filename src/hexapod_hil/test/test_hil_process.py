@@ -60,6 +60,10 @@ def test_the_child_runs_the_simulator_and_answers_over_the_pipe(links) -> None:
         comm = pathlib.Path(f'/proc/{sim.pid}/comm')
         if comm.exists():
             assert comm.read_text().strip() == CHILD_NAME
+            threads = {(comm.parent / 'task' / tid / 'comm').read_text().strip()
+                       for tid in os.listdir(comm.parent / 'task')}
+            # the wires' threads by name, for a per-thread sampler
+            assert {'hil-physics', 'dxl_emulator', 'ebimu-emulator'} <= threads
         assert set(status['stalls']) == {'physics_loop', 'physics_step', 'bus_loop',
                                          'imu_line'}
         # the child times its own collections (a pause holds every wire thread); its loop
