@@ -225,10 +225,11 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: ``climb_lin_vel_tracking`` 3.0: climbed no faster, 9/10 with a fall; off. v7b: the
 #: climbing rate penalty four times v6w's, whose -1.0 weighs -0.008 per s against ~5 per s
 #: of the tracking terms: calmer and slower, 2 stalls in 10 ascents; back to -1.0. v7h:
-#: -4.0 again, with the course's command practised on the climbing tiles.)
+#: -4.0 again, with the course's command practised on the climbing tiles: as calm as the
+#: baseline at 0.137 m/s. v7i: -10.0.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -4.0, 'climb_lin_vel_tracking': 0.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -10.0, 'climb_lin_vel_tracking': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -438,6 +439,8 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # (It climbed 10/10 at 0.141 m/s, the first policy at the target's speed, and shook
     # 30 % more than the baseline.) v7h: v7g with the climbing rate penalty four times
     # v6w's (``climb_angular_velocity`` -4.0, as v7b): calm bought with some of that speed?
+    # (10/10 at 0.137 m/s, as calm as the baseline: 24 % calmer than v7g for 3 % of its
+    # speed.) v7i: -10.0, further along that trade.
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
