@@ -12,6 +12,7 @@
   <test_depend>hexapod_bringup</test_depend>
   <test_depend>hexapod_description</test_depend>
   <test_depend>hexapod_driver</test_depend>
+  <test_depend>hexapod_hil</test_depend>
   <test_depend>hexapod_imu</test_depend>
   <test_depend>hexapod_policy</test_depend>
   <test_depend>hexapod_rtmg</test_depend>
