@@ -440,7 +440,8 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # 30 % more than the baseline.) v7h: v7g with the climbing rate penalty four times
     # v6w's (``climb_angular_velocity`` -4.0, as v7b): calm bought with some of that speed?
     # (10/10 at 0.137 m/s, as calm as the baseline: 24 % calmer than v7g for 3 % of its
-    # speed.) v7i: -10.0, further along that trade.
+    # speed.) v7i: -10.0, further along that trade (10/10 at 0.133 m/s, 17 % calmer than
+    # the baseline). v7j: v7i over seed 2 (how far apart two seeds of this config are).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
