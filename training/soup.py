@@ -40,9 +40,9 @@ def average(models: Sequence[onnx.ModelProto]) -> onnx.ModelProto:
     ``models``; integer initializers (shapes, indices) must agree and are kept."""
     if len(models) < 2:
         raise SoupError(f'a soup needs at least two policies, got {len(models)}')
-    first = _initializers(models[0])
-    for k, model in enumerate(models[1:], start=2):
-        other = _initializers(model)
+    tables = [_initializers(m) for m in models]
+    first = tables[0]
+    for k, other in enumerate(tables[1:], start=2):
         if set(other) != set(first):
             raise SoupError(f'policy {k} has initializers {sorted(set(other) ^ set(first))} '
                             f'that policy 1 has not (or the other way round)')
@@ -54,7 +54,6 @@ def average(models: Sequence[onnx.ModelProto]) -> onnx.ModelProto:
                 raise SoupError(f'{name}: the integer initializer differs in policy {k}')
     soup = onnx.ModelProto()
     soup.CopyFrom(models[0])
-    tables = [_initializers(m) for m in models]
     for init in soup.graph.initializer:
         value = first[init.name]
         if value.dtype.kind == 'f':

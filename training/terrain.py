@@ -146,17 +146,20 @@ def _is_descent(column: int, config: TerrainConfig) -> bool:
     return _picked(index, config.descent_share)
 
 
+def _at_level(level: int, levels: int, span: tuple[float, float]) -> float:
+    """A (easiest, hardest) range read at ``level`` of ``levels``, linear between."""
+    low, high = span
+    return low + level / max(levels - 1, 1) * (high - low)
+
+
 def _stair_rise(level: int, config: TerrainConfig) -> float:
-    low, high = config.stair_rise
-    return low + level / max(config.curriculum_levels - 1, 1) * (high - low)
+    return _at_level(level, config.curriculum_levels, config.stair_rise)
 
 
 def _tile(level: int, levels: int, column: int, config: TerrainConfig, n: int) -> np.ndarray:
     if _is_stairs(column, config):
         return _stairs(n, _stair_rise(level, config), _is_descent(column, config))
-    frac = level / max(levels - 1, 1)
-    low, high = config.rough_height
-    height = low + frac * (high - low)
+    height = _at_level(level, levels, config.rough_height)
     half = TILE_SIZE / 2
     field, spawn = rough_heightfield(n, n, (half, half), config.seed * 1000 + level * 31 + column)
     return height * (field - spawn)

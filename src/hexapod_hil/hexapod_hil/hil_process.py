@@ -58,11 +58,10 @@ def _name_process(name: str) -> None:
         pass
 
 
-def _name_threads() -> dict[int, str]:
+def _name_threads() -> None:
     """Give each Python thread of this process its Python name in the kernel too
     (``/proc/<pid>/task/<tid>/comm``, at most 15 bytes), so a per-thread sampler tells the
-    physics from the bus loop; returns ``{tid: name}``."""
-    named = {}
+    physics from the bus loop."""
     for thread in threading.enumerate():
         tid = thread.native_id
         if tid is None or thread is threading.main_thread():
@@ -70,10 +69,8 @@ def _name_threads() -> dict[int, str]:
         try:
             with open(f'/proc/self/task/{tid}/comm', 'w') as comm:
                 comm.write(thread.name[:15])
-            named[tid] = thread.name[:15]
         except OSError:  # not Linux, or the thread ended meanwhile
             pass
-    return named
 
 
 def _serve(conn: multiprocessing.connection.Connection, config: HilConfig) -> None:
