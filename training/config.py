@@ -442,10 +442,12 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # (10/10 at 0.137 m/s, as calm as the baseline: 24 % calmer than v7g for 3 % of its
     # speed.) v7i: -10.0, further along that trade (10/10 at 0.133 m/s, 17 % calmer than
     # the baseline). v7j: v7i over seed 2 (how far apart two seeds of this config are).
+    # v7k: v7i with three in four climbing-tile robots on the course's command: the speed
+    # the -10.0 penalty cost, bought back with more practice?
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
-            vy_range=(-0.14, 0.14), climb_course_prob=0.5),
+            vy_range=(-0.14, 0.14), climb_course_prob=0.75),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
                                     stair_share=0.75, descent_share=0.0))
     # (v7c: 600 updates instead of 300, v6z continued: see training/README.md.)
