@@ -6,8 +6,9 @@ yaw 0.1 / 0.2 / 0.3 rad/s -> 0.03 / 0.12 / 0.24) and a yaw rate that grows with 
 speed (0.1 m/s left turns it at -0.024 rad/s). The network does reach the commanded
 velocities, at larger commands. A :class:`CommandMap` is the inverse of that response,
 fitted in simulation on commands and robots apart from the sweep's: each axis through
-a piecewise-linear map of itself, and the yaw command plus a piecewise-linear offset of
-each translation (to cancel the yaw under pure translation). The map is baked into the
+a piecewise-linear map of itself (one alone, one beside each other moving axis), plus a
+piecewise-linear offset of each other axis's command (to cancel the yaw and the sideways
+drift under pure translation). The map is baked into the
 exported ONNX in front of the network (:func:`calibrated_module`), so the file keeps
 the observation contract (slice 6:9 is the operator's command) and a third party sees
 the calibrated behaviour with nothing to add.
@@ -25,7 +26,7 @@ import dataclasses
 import json
 import logging
 import pathlib
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -80,67 +81,98 @@ def _zero(levels: tuple[float, ...]) -> PiecewiseLinear:
     return PiecewiseLinear(knots, tuple(0.0 for _ in knots))
 
 
+PAIRS: tuple[tuple[int, int], ...] = tuple((i, j) for i in range(3) for j in range(3) if i != j)
+"""(axis, other axis): the order of :class:`CommandMap`'s ``beside`` and ``offset`` maps."""
+
+
+def _others(i: int) -> tuple[int, int]:
+    j, k = (a for a in range(3) if a != i)
+    return j, k
+
+
 @dataclasses.dataclass(frozen=True)
 class CommandMap:
     """The operator's ``(vx, vy, wz)`` -> the network's.
 
     Axis ``i`` goes through ``alone[i]`` when it is the only one commanded and through
-    ``moving[i]`` once another axis moves (the shortfall of a small command is that of a
-    gait that barely moves: a robot already walking forward strafes 0.05 m/s without
-    it), blended by ``a_i = clip(max_{j != i} |c_j| / blend_j, 0, 1)``; the yaw command
-    also gets an offset of each translation (``wz_from_vx``, ``wz_from_vy``).
+    ``beside[(i, j)]`` once axis ``j`` moves too (the shortfall of a small command is that
+    of a gait that barely moves: a robot already walking forward strafes 0.05 m/s without
+    it; and the network walks forward beside a strafe slower than beside a turn, so each
+    other axis has a map of its own). The maps are blended by ``s_j = clip(|c_j| /
+    blend_j, 0, 1)``: weight ``s_j / max(1, s_j + s_k)`` on each ``beside`` map, the rest
+    on ``alone``. Each axis also gets an offset of each other axis's command
+    (``offset[(i, j)](c_j)``): the yaw a strafe turns with, the sideways drift of a
+    straight walk.
     """
 
     alone: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
-    moving: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
-    wz_from_vx: PiecewiseLinear
-    wz_from_vy: PiecewiseLinear
+    beside: Mapping[tuple[int, int], PiecewiseLinear]
+    offset: Mapping[tuple[int, int], PiecewiseLinear]
     blend: tuple[float, float, float]
 
     @classmethod
     def identity(cls, cfg: CalibrationConfig) -> 'CommandMap':
-        maps = (_identity(cfg.vx_levels), _identity(cfg.vy_levels), _identity(cfg.wz_levels))
-        return cls(maps, maps, _zero(cfg.vx_levels), _zero(cfg.vy_levels), cfg.blend)
+        levels = (cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)
+        return cls(tuple(_identity(v) for v in levels),  # type: ignore[arg-type]
+                   {(i, j): _identity(levels[i]) for i, j in PAIRS},
+                   {(i, j): _zero(levels[j]) for i, j in PAIRS}, cfg.blend)
 
-    def activity(self, command: np.ndarray) -> np.ndarray:
-        """(N, 3) the blend weight ``a_i`` of each axis."""
+    def weights(self, command: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
+        """(N,) the weight of ``beside[(i, j)]`` on axis ``i`` for each pair."""
         s = np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
-        return np.stack([np.maximum(s[:, 1], s[:, 2]), np.maximum(s[:, 0], s[:, 2]),
-                         np.maximum(s[:, 0], s[:, 1])], axis=1)
+        out = {}
+        for i in range(3):
+            j, k = _others(i)
+            norm = np.maximum(1.0, s[:, j] + s[:, k])
+            out[(i, j)], out[(i, k)] = s[:, j] / norm, s[:, k] / norm
+        return out
 
     def __call__(self, command: np.ndarray) -> np.ndarray:
         c = np.atleast_2d(np.asarray(command, dtype=np.float64))
-        a = self.activity(c)
-        out = np.stack([(1 - a[:, i]) * self.alone[i](c[:, i]) + a[:, i] * self.moving[i](c[:, i])
-                        for i in range(3)], axis=1)
-        out[:, 2] += self.wz_from_vx(c[:, 0]) + self.wz_from_vy(c[:, 1])
+        w = self.weights(c)
+        out = np.stack([self.alone[i](c[:, i]) for i in range(3)], axis=1)
+        for i, j in PAIRS:
+            out[:, i] += (w[(i, j)] * (self.beside[(i, j)](c[:, i]) - self.alone[i](c[:, i]))
+                          + self.offset[(i, j)](c[:, j]))
         return out.reshape(np.shape(command))
 
     def torch(self, command):
+        """The same map in torch operations (what the ONNX export traces)."""
         import torch
 
         cols = [command[:, i:i + 1] for i in range(3)]
         s = [torch.clamp(torch.abs(c) / b, 0.0, 1.0) for c, b in zip(cols, self.blend)]
-        a = [torch.maximum(s[1], s[2]), torch.maximum(s[0], s[2]), torch.maximum(s[0], s[1])]
-        out = [(1 - a[i]) * self.alone[i].torch(cols[i]) + a[i] * self.moving[i].torch(cols[i])
-               for i in range(3)]
-        out[2] = out[2] + self.wz_from_vx.torch(cols[0]) + self.wz_from_vy.torch(cols[1])
+        out = [self.alone[i].torch(cols[i]) for i in range(3)]
+        for i in range(3):
+            j, k = _others(i)
+            norm = torch.clamp(s[j] + s[k], min=1.0)
+            alone = out[i]
+            for other in (j, k):
+                out[i] = (out[i] + s[other] / norm * (self.beside[(i, other)].torch(cols[i])
+                                                      - alone)
+                          + self.offset[(i, other)].torch(cols[other]))
         return torch.cat(out, dim=1)
 
     def to_json(self) -> str:
         return json.dumps({'alone': [f.to_dict() for f in self.alone],
-                           'moving': [f.to_dict() for f in self.moving],
-                           'wz_from_vx': self.wz_from_vx.to_dict(),
-                           'wz_from_vy': self.wz_from_vy.to_dict(),
+                           'beside': {f'{AXES[i]}|{AXES[j]}': self.beside[(i, j)].to_dict()
+                                      for i, j in PAIRS},
+                           'offset': {f'{AXES[i]}<{AXES[j]}': self.offset[(i, j)].to_dict()
+                                      for i, j in PAIRS},
                            'blend': list(self.blend)})
 
     @classmethod
     def from_json(cls, text: str) -> 'CommandMap':
         d = json.loads(text)
+        if 'beside' not in d:
+            raise ValueError('a command map from before the per-axis "beside" maps (one '
+                             '"moving" map per axis): its ONNX file carries it in the graph, '
+                             'this reader does not')
         return cls(tuple(PiecewiseLinear.from_dict(f) for f in d['alone']),  # type: ignore
-                   tuple(PiecewiseLinear.from_dict(f) for f in d['moving']),  # type: ignore
-                   PiecewiseLinear.from_dict(d['wz_from_vx']),
-                   PiecewiseLinear.from_dict(d['wz_from_vy']), tuple(d['blend']))
+                   {(i, j): PiecewiseLinear.from_dict(d['beside'][f'{AXES[i]}|{AXES[j]}'])
+                    for i, j in PAIRS},
+                   {(i, j): PiecewiseLinear.from_dict(d['offset'][f'{AXES[i]}<{AXES[j]}'])
+                    for i, j in PAIRS}, tuple(d['blend']))
 
 
 def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -189,7 +221,7 @@ Measure = Callable[['CommandMap', np.ndarray], np.ndarray]
 def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict]]:
     """Fit the map; ``measure(map, commands)`` returns the achieved (M, 3) velocities."""
     cmap = CommandMap.identity(cfg)
-    commands, swept = fitting_commands(cfg)
+    commands, _ = fitting_commands(cfg)
     alone = np.count_nonzero(commands, axis=1) == 1
     history = []
     for it in range(cfg.iterations):
@@ -203,24 +235,22 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
                  'alone), mean |error| %s', it, 100 * history[-1]['within'],
                  100 * history[-1]['within_alone'], history[-1]['mean_abs_error'])
         # Every axis of every command that moves it corrects the map that command used
-        # on it: alone, or beside another moving axis (blend weight 1); the commands in
-        # between (an axis beside a small one) follow from the two.
-        activity = cmap.activity(commands)
-        maps: dict[str, list[PiecewiseLinear]] = {'alone': [], 'moving': []}
-        for key, rows_of in (('alone', alone), ('moving', ~alone)):
-            for axis in range(3):
-                rows = rows_of & (commands[:, axis] != 0)
-                if key == 'moving':
-                    rows &= activity[:, axis] >= 1.0
-                maps[key].append(_update(getattr(cmap, key)[axis], commands[rows, axis],
-                                         err[rows, axis], cfg.step, cfg.limits[axis]))
-        offsets = []
-        for axis, f in ((0, cmap.wz_from_vx), (1, cmap.wz_from_vy)):
-            rows = alone & (swept == axis)
-            offsets.append(_update(f, commands[rows, axis], -achieved[rows, 2], cfg.step,
-                                   cfg.limits[2]))
-        cmap = CommandMap(tuple(maps['alone']), tuple(maps['moving']),  # type: ignore
-                          offsets[0], offsets[1], cfg.blend)
+        # on it: alone, or beside one other fully moving axis (the commands in between
+        # follow from the two); the axes a command leaves at zero correct their offsets.
+        weights = cmap.weights(commands)
+        moving = commands != 0
+        alone_maps = tuple(_update(cmap.alone[i], commands[alone & moving[:, i], i],
+                                   err[alone & moving[:, i], i], cfg.step, cfg.limits[i])
+                           for i in range(3))
+        beside, offset = {}, {}
+        for i, j in PAIRS:
+            rows = moving[:, i] & (weights[(i, j)] >= 1.0)
+            beside[(i, j)] = _update(cmap.beside[(i, j)], commands[rows, i], err[rows, i],
+                                     cfg.step, cfg.limits[i])
+            rows = alone & moving[:, j]
+            offset[(i, j)] = _update(cmap.offset[(i, j)], commands[rows, j], err[rows, i],
+                                     cfg.step, cfg.limits[i])
+        cmap = CommandMap(alone_maps, beside, offset, cfg.blend)  # type: ignore[arg-type]
     return cmap, history
 
 
@@ -355,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     write the calibrated ONNX, the map and the fit's history, then the sweep of it."""
     import argparse
 
-    from training.config import EnvConfig
+    from training.config import EnvConfig, default_config
     from training.export import contract_for
     from training.sweep import run_sweep, write
     from training.tracking import onnx_policy
@@ -364,12 +394,13 @@ def main(argv: list[str] | None = None) -> int:
                                      description=main.__doc__)
     parser.add_argument('model', type=pathlib.Path)
     parser.add_argument('--out', type=pathlib.Path, required=True)
-    parser.add_argument('--iterations', type=int, default=CalibrationConfig().iterations)
+    pipeline = default_config().calibration  # the map make train fits, limits and all
+    parser.add_argument('--iterations', type=int, default=pipeline.iterations)
     parser.add_argument('--no-sweep', action='store_true')
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(asctime)s %(name)s: %(message)s',
                         datefmt='%H:%M:%S')
-    cfg = dataclasses.replace(CalibrationConfig(enabled=True), iterations=args.iterations)
+    cfg = dataclasses.replace(pipeline, iterations=args.iterations)
     target = args.out / 'policy.onnx'
     record = calibrate_file(args.model, target, cfg, contract_for(EnvConfig()))
     (args.out / 'calibration.json').write_text(json.dumps(

@@ -346,7 +346,7 @@ class CalibrationConfig:
     moving (m/s, m/s, rad/s): apart from the sweep's combined commands."""
     blend: tuple[float, float, float] = (0.06, 0.03, 0.15)
     """|command| of an axis at which the others count as "beside a moving axis" (the
-    map blends from their alone map to their moving map up to it)."""
+    map blends from their alone map to their map beside that axis up to it)."""
     limits: tuple[float, float, float] = (0.2, 0.1, 0.5)
     """Largest command (vx, vy, wz) the map may give the network: at most the last stage's
     training range, so the network is never asked for what it has not learnt (v6f's first

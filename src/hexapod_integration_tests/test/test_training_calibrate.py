@@ -1,11 +1,12 @@
 """The command map of ``training.calibrate``: its fit, its torch twin, its ONNX."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
-from training.calibrate import CommandMap, PiecewiseLinear, fit, fitting_commands
+from training.calibrate import PAIRS, CommandMap, PiecewiseLinear, fit, fitting_commands
 from training.config import CalibrationConfig
 
 CFG = CalibrationConfig()
@@ -20,7 +21,11 @@ def robot(mapped: np.ndarray) -> np.ndarray:
                        np.maximum(s[:, 0], s[:, 1])], axis=1)
     out = np.sign(mapped) * np.maximum(np.abs(mapped) - dead * (1 - others), 0.0) * gain
     out[:, 1] *= np.where(mapped[:, 1] < 0, 0.9, 1.0)  # strafes right slower than left
+    share = s / np.maximum(1.0, s.sum(axis=1, keepdims=True) - s)  # of the other axes
+    out[:, 0] *= 1.0 - 0.3 * share[:, 1]  # walks forward slower beside a strafe ...
+    out[:, 2] *= 1.0 + 0.3 * share[:, 0]  # ... and turns faster beside a walk
     out[:, 2] += -0.25 * mapped[:, 1] + 0.05 * np.abs(mapped[:, 0])
+    out[:, 1] += 0.06 * mapped[:, 0]  # and drifts sideways walking straight
     return out
 
 
@@ -39,6 +44,8 @@ def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None
         assert (np.abs(achieved - c) <= tolerance + 0.01).all(), np.abs(achieved - c).max(0)
     translation = (commands[:, 2] == 0) & (np.count_nonzero(commands, axis=1) == 1)
     assert np.abs(robot(cmap(commands[translation]))[:, 2]).max() < 0.01
+    forward = translation & (commands[:, 0] != 0)
+    assert np.abs(robot(cmap(commands[forward]))[:, 1]).max() < 0.005  # no sideways drift
     mirror = robot(cmap(np.array([[0.0, 0.08, 0.0], [0.0, -0.08, 0.0]])))[:, 1]
     assert abs(mirror[0] + mirror[1]) < 0.05 * 0.08  # the asymmetry evened out
 
@@ -48,15 +55,19 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
 
     def pl(*pairs: tuple[float, float]) -> PiecewiseLinear:
         return PiecewiseLinear(tuple(k for k, _ in pairs), tuple(v for _, v in pairs))
-    cmap = CommandMap(
-        (pl((-0.2, -0.23), (0.0, 0.0), (0.1, 0.12), (0.2, 0.21)),
-         pl((-0.1, -0.13), (0.0, 0.0), (0.1, 0.13)),
-         pl((-0.5, -0.55), (-0.1, -0.18), (0.0, 0.0), (0.1, 0.18), (0.5, 0.55))),
-        (pl((-0.2, -0.2), (0.0, 0.0), (0.2, 0.22)), pl((-0.1, -0.09), (0.0, 0.0), (0.1, 0.09)),
-         pl((-0.5, -0.5), (0.0, 0.0), (0.5, 0.48))),
-        pl((-0.2, 0.01), (0.0, 0.0), (0.2, -0.02)), pl((-0.1, 0.02), (0.0, 0.0), (0.1, -0.02)),
-        (0.06, 0.03, 0.15))
     rng = np.random.default_rng(0)
+    ends = (0.2, 0.1, 0.5)
+
+    def odd(end: float, gain: float) -> PiecewiseLinear:  # through 0, a gain either side
+        return pl((-end, -end * gain * rng.uniform(0.9, 1.1)), (0.0, 0.0), (end / 2, end / 2),
+                  (end, end * gain))
+    yaw = pl((-0.5, -0.55), (-0.1, -0.18), (0.0, 0.0), (0.1, 0.18), (0.5, 0.55))
+    cmap = CommandMap(
+        (odd(0.2, 1.05), odd(0.1, 1.3), yaw),
+        {(i, j): odd(ends[i], rng.uniform(0.8, 1.2)) for i, j in PAIRS},
+        {(i, j): pl((-ends[j], rng.uniform(-0.03, 0.03)), (0.0, 0.0),
+                    (ends[j], rng.uniform(-0.03, 0.03))) for i, j in PAIRS},
+        (0.06, 0.03, 0.15))
     commands = rng.uniform([-0.3, -0.15, -0.7], [0.3, 0.15, 0.7], (500, 3))  # past the ends
     commands[:100] *= np.eye(3)[rng.integers(0, 3, 100)]
     expected = cmap(commands)
@@ -65,3 +76,10 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
     np.testing.assert_allclose(CommandMap.from_json(cmap.to_json())(commands), expected,
                                atol=1e-5)
     assert cmap(np.zeros(3)) == pytest.approx([0.0, 0.0, 0.0])
+
+
+def test_a_map_written_before_the_beside_maps_is_refused_with_the_reason() -> None:
+    old = json.dumps({'alone': [], 'moving': [], 'wz_from_vx': {}, 'wz_from_vy': {},
+                      'blend': [0.06, 0.03, 0.15]})
+    with pytest.raises(ValueError, match='moving'):
+        CommandMap.from_json(old)
