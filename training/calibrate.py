@@ -94,47 +94,57 @@ def _others(i: int) -> tuple[int, int]:
 class CommandMap:
     """The operator's ``(vx, vy, wz)`` -> the network's.
 
-    Axis ``i`` goes through ``alone[i]`` when it is the only one commanded and through
-    ``beside[(i, j)]`` once axis ``j`` moves too (the shortfall of a small command is that
-    of a gait that barely moves: a robot already walking forward strafes 0.05 m/s without
-    it; and the network walks forward beside a strafe slower than beside a turn, so each
-    other axis has a map of its own). The maps are blended by ``s_j = clip(|c_j| /
-    blend_j, 0, 1)``: weight ``s_j / max(1, s_j + s_k)`` on each ``beside`` map, the rest
-    on ``alone``. Each axis also gets an offset of each other axis's command
+    Axis ``i`` goes through ``alone[i]`` when it is the only one commanded, through
+    ``beside[(i, j)]`` once axis ``j`` moves too and through ``both[i]`` once both other
+    axes move (the shortfall of a small command is that of a gait that barely moves: a
+    robot already walking forward strafes 0.05 m/s without it; and the network walks
+    forward beside a strafe slower than beside a turn, so each case has a map of its
+    own). With ``s_j = clip(|c_j| / blend_j, 0, 1)`` the four maps are the corners of the
+    square ``(s_j, s_k)``, interpolated linearly over its two triangles: weight
+    ``min(s_j, s_k)`` on ``both``, ``s_j - min`` on ``beside[(i, j)]``, ``1 - max`` on
+    ``alone``. Each axis also gets an offset of each other axis's command
     (``offset[(i, j)](c_j)``): the yaw a strafe turns with, the sideways drift of a
     straight walk.
     """
 
     alone: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
     beside: Mapping[tuple[int, int], PiecewiseLinear]
+    both: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
     offset: Mapping[tuple[int, int], PiecewiseLinear]
     blend: tuple[float, float, float]
 
     @classmethod
     def identity(cls, cfg: CalibrationConfig) -> 'CommandMap':
         levels = (cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)
-        return cls(tuple(_identity(v) for v in levels),  # type: ignore[arg-type]
-                   {(i, j): _identity(levels[i]) for i, j in PAIRS},
+        maps = (_identity(levels[0]), _identity(levels[1]), _identity(levels[2]))
+        return cls(maps, {(i, j): maps[i] for i, j in PAIRS}, maps,
                    {(i, j): _zero(levels[j]) for i, j in PAIRS}, cfg.blend)
 
-    def weights(self, command: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
-        """(N,) the weight of ``beside[(i, j)]`` on axis ``i`` for each pair."""
-        s = np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
-        out = {}
+    def activity(self, command: np.ndarray) -> np.ndarray:
+        """(N, 3) ``s_i``: how far each axis moves, 1 from ``blend_i`` on."""
+        return np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
+
+    def _combine(self, cols: list, s: list, ev: Callable, minimum: Callable,
+                 maximum: Callable) -> list:
+        """Each axis's mapped command from the columns ``cols`` and activities ``s``, in
+        numpy or torch (``ev(map, x)`` evaluates a map; ``minimum``/``maximum`` pairwise)."""
+        out = []
         for i in range(3):
             j, k = _others(i)
-            norm = np.maximum(1.0, s[:, j] + s[:, k])
-            out[(i, j)], out[(i, k)] = s[:, j] / norm, s[:, k] / norm
+            both = minimum(s[j], s[k])
+            out.append((1 - maximum(s[j], s[k])) * ev(self.alone[i], cols[i])
+                       + (s[j] - both) * ev(self.beside[(i, j)], cols[i])
+                       + (s[k] - both) * ev(self.beside[(i, k)], cols[i])
+                       + both * ev(self.both[i], cols[i])
+                       + ev(self.offset[(i, j)], cols[j]) + ev(self.offset[(i, k)], cols[k]))
         return out
 
     def __call__(self, command: np.ndarray) -> np.ndarray:
         c = np.atleast_2d(np.asarray(command, dtype=np.float64))
-        w = self.weights(c)
-        out = np.stack([self.alone[i](c[:, i]) for i in range(3)], axis=1)
-        for i, j in PAIRS:
-            out[:, i] += (w[(i, j)] * (self.beside[(i, j)](c[:, i]) - self.alone[i](c[:, i]))
-                          + self.offset[(i, j)](c[:, j]))
-        return out.reshape(np.shape(command))
+        s = self.activity(c)
+        out = self._combine([c[:, i] for i in range(3)], [s[:, i] for i in range(3)],
+                            lambda f, x: f(x), np.minimum, np.maximum)
+        return np.stack(out, axis=1).reshape(np.shape(command))
 
     def torch(self, command):
         """The same map in torch operations (what the ONNX export traces)."""
@@ -142,21 +152,14 @@ class CommandMap:
 
         cols = [command[:, i:i + 1] for i in range(3)]
         s = [torch.clamp(torch.abs(c) / b, 0.0, 1.0) for c, b in zip(cols, self.blend)]
-        out = [self.alone[i].torch(cols[i]) for i in range(3)]
-        for i in range(3):
-            j, k = _others(i)
-            norm = torch.clamp(s[j] + s[k], min=1.0)
-            alone = out[i]
-            for other in (j, k):
-                out[i] = (out[i] + s[other] / norm * (self.beside[(i, other)].torch(cols[i])
-                                                      - alone)
-                          + self.offset[(i, other)].torch(cols[other]))
-        return torch.cat(out, dim=1)
+        return torch.cat(self._combine(cols, s, lambda f, x: f.torch(x), torch.minimum,
+                                       torch.maximum), dim=1)
 
     def to_json(self) -> str:
         return json.dumps({'alone': [f.to_dict() for f in self.alone],
                            'beside': {f'{AXES[i]}|{AXES[j]}': self.beside[(i, j)].to_dict()
                                       for i, j in PAIRS},
+                           'both': [f.to_dict() for f in self.both],
                            'offset': {f'{AXES[i]}<{AXES[j]}': self.offset[(i, j)].to_dict()
                                       for i, j in PAIRS},
                            'blend': list(self.blend)})
@@ -164,35 +167,40 @@ class CommandMap:
     @classmethod
     def from_json(cls, text: str) -> 'CommandMap':
         d = json.loads(text)
-        if 'beside' not in d:
-            raise ValueError('a command map from before the per-axis "beside" maps (one '
-                             '"moving" map per axis): its ONNX file carries it in the graph, '
-                             'this reader does not')
+        if 'both' not in d:
+            raise ValueError('a command map from before the maps beside each other axis '
+                             '("moving" or "beside" without "both"): its ONNX file carries it '
+                             'in the graph, this reader does not')
+
+        def maps(key: str, names: Callable[[int, int], str]) -> dict:
+            return {(i, j): PiecewiseLinear.from_dict(d[key][names(i, j)]) for i, j in PAIRS}
         return cls(tuple(PiecewiseLinear.from_dict(f) for f in d['alone']),  # type: ignore
-                   {(i, j): PiecewiseLinear.from_dict(d['beside'][f'{AXES[i]}|{AXES[j]}'])
-                    for i, j in PAIRS},
-                   {(i, j): PiecewiseLinear.from_dict(d['offset'][f'{AXES[i]}<{AXES[j]}'])
-                    for i, j in PAIRS}, tuple(d['blend']))
+                   maps('beside', lambda i, j: f'{AXES[i]}|{AXES[j]}'),
+                   tuple(PiecewiseLinear.from_dict(f) for f in d['both']),  # type: ignore
+                   maps('offset', lambda i, j: f'{AXES[i]}<{AXES[j]}'), tuple(d['blend']))
 
 
 def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
     """(M, 3) commands and (M,) the axis each sweeps: every axis at every fitting level,
-    both signs, alone (first) and beside each other axis at ``cfg.moving_with``."""
-    alone, combined, axes_alone, axes_combined = [], [], [], []
-    for axis, levels in enumerate((cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)):
-        for level in levels:
-            for sign in (1.0, -1.0):
-                c = np.zeros(3)
-                c[axis] = sign * level
-                alone.append(c)
-                axes_alone.append(axis)
-                for other in range(3):
-                    for other_sign in ((1.0, -1.0) if other != axis else ()):
-                        d = c.copy()
-                        d[other] = other_sign * cfg.moving_with[other]
-                        combined.append(d)
-                        axes_combined.append(axis)
-    return np.array(alone + combined), np.array(axes_alone + axes_combined)
+    both signs, alone (first), beside each other axis at ``cfg.moving_with`` (both signs)
+    and beside both of them (all four sign pairs)."""
+    rows: list[tuple[np.ndarray, int]] = []
+    for stage in ('alone', 'beside', 'both'):
+        for axis, levels in enumerate((cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)):
+            j, k = _others(axis)
+            partners: dict[str, list[dict[int, float]]] = {
+                'alone': [{}],
+                'beside': [{o: sign} for o in (j, k) for sign in (1.0, -1.0)],
+                'both': [{j: a, k: b} for a in (1.0, -1.0) for b in (1.0, -1.0)]}
+            for level in levels:
+                for sign in (1.0, -1.0):
+                    for partner in partners[stage]:
+                        c = np.zeros(3)
+                        c[axis] = sign * level
+                        for other, other_sign in partner.items():
+                            c[other] = other_sign * cfg.moving_with[other]
+                        rows.append((c, axis))
+    return np.array([c for c, _ in rows]), np.array([a for _, a in rows])
 
 
 def _update(f: PiecewiseLinear, at: np.ndarray, error: np.ndarray, step: float,
@@ -235,22 +243,24 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
                  'alone), mean |error| %s', it, 100 * history[-1]['within'],
                  100 * history[-1]['within_alone'], history[-1]['mean_abs_error'])
         # Every axis of every command that moves it corrects the map that command used
-        # on it: alone, or beside one other fully moving axis (the commands in between
-        # follow from the two); the axes a command leaves at zero correct their offsets.
-        weights = cmap.weights(commands)
+        # on it: alone, beside one other fully moving axis or beside both (the commands in
+        # between follow from those); the axes a command leaves at zero correct their
+        # offsets. Axis 3 - i - j is the one that is neither i nor j.
+        s = cmap.activity(commands)
         moving = commands != 0
-        alone_maps = tuple(_update(cmap.alone[i], commands[alone & moving[:, i], i],
-                                   err[alone & moving[:, i], i], cfg.step, cfg.limits[i])
-                           for i in range(3))
-        beside, offset = {}, {}
-        for i, j in PAIRS:
-            rows = moving[:, i] & (weights[(i, j)] >= 1.0)
-            beside[(i, j)] = _update(cmap.beside[(i, j)], commands[rows, i], err[rows, i],
-                                     cfg.step, cfg.limits[i])
-            rows = alone & moving[:, j]
-            offset[(i, j)] = _update(cmap.offset[(i, j)], commands[rows, j], err[rows, i],
-                                     cfg.step, cfg.limits[i])
-        cmap = CommandMap(alone_maps, beside, offset, cfg.blend)  # type: ignore[arg-type]
+
+        def moved(f: PiecewiseLinear, rows: np.ndarray, i: int, at: int) -> PiecewiseLinear:
+            """``f`` moved by axis ``i``'s errors over ``rows``, at axis ``at``'s command."""
+            return _update(f, commands[rows, at], err[rows, i], cfg.step, cfg.limits[i])
+        cmap = CommandMap(
+            tuple(moved(cmap.alone[i], alone & moving[:, i], i, i)  # type: ignore[arg-type]
+                  for i in range(3)),
+            {(i, j): moved(cmap.beside[(i, j)], moving[:, i] & (s[:, j] >= 1)
+                           & (s[:, 3 - i - j] == 0), i, i) for i, j in PAIRS},
+            tuple(moved(cmap.both[i], moving[:, i]  # type: ignore[arg-type]
+                        & np.all(s[:, list(_others(i))] >= 1, axis=1), i, i) for i in range(3)),
+            {(i, j): moved(cmap.offset[(i, j)], alone & moving[:, j], i, j) for i, j in PAIRS},
+            cfg.blend)
     return cmap, history
 
 

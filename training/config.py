@@ -342,11 +342,12 @@ class CalibrationConfig:
     hold_s: float = 8.0
     """How long each command is held; achieved = mean over whole gait cycles from 2 s."""
     moving_with: tuple[float, float, float] = (0.12, 0.06, 0.3)
-    """The other axis's command (both signs) when an axis is fitted beside another one
-    moving (m/s, m/s, rad/s): apart from the sweep's combined commands."""
+    """The other axes' commands (every sign) when an axis is fitted beside another one
+    moving or beside both (m/s, m/s, rad/s): apart from the sweep's combined commands."""
     blend: tuple[float, float, float] = (0.06, 0.03, 0.15)
     """|command| of an axis at which the others count as "beside a moving axis" (the
-    map blends from their alone map to their map beside that axis up to it)."""
+    map blends from their alone map to their map beside that axis, or beside both, up
+    to it)."""
     limits: tuple[float, float, float] = (0.2, 0.1, 0.5)
     """Largest command (vx, vy, wz) the map may give the network: at most the last stage's
     training range, so the network is never asked for what it has not learnt (v6f's first

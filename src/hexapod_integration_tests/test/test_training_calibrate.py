@@ -14,18 +14,18 @@ CFG = CalibrationConfig()
 
 def robot(mapped: np.ndarray) -> np.ndarray:
     """A robot whose every axis has a dead zone that vanishes once another axis moves, a
-    gain off one, and a yaw from strafing and from walking."""
+    gain off one that another moving axis changes, and a yaw from strafing and walking."""
     dead, gain = np.array([0.02, 0.025, 0.07]), np.array([1.05, 0.95, 1.0])
     s = np.clip(np.abs(mapped) / np.array([0.06, 0.03, 0.15]), 0, 1)
     others = np.stack([np.maximum(s[:, 1], s[:, 2]), np.maximum(s[:, 0], s[:, 2]),
                        np.maximum(s[:, 0], s[:, 1])], axis=1)
     out = np.sign(mapped) * np.maximum(np.abs(mapped) - dead * (1 - others), 0.0) * gain
     out[:, 1] *= np.where(mapped[:, 1] < 0, 0.9, 1.0)  # strafes right slower than left
-    share = s / np.maximum(1.0, s.sum(axis=1, keepdims=True) - s)  # of the other axes
-    out[:, 0] *= 1.0 - 0.3 * share[:, 1]  # walks forward slower beside a strafe ...
-    out[:, 2] *= 1.0 + 0.3 * share[:, 0]  # ... and turns faster beside a walk
-    out[:, 2] += -0.25 * mapped[:, 1] + 0.05 * np.abs(mapped[:, 0])
-    out[:, 1] += 0.06 * mapped[:, 0]  # and drifts sideways walking straight
+    out[:, 0] *= 1.0 - 0.3 * s[:, 1]  # walks forward slower beside a strafe ...
+    out[:, 2] *= 1.0 + 0.3 * s[:, 0]  # ... and turns faster beside a walk
+    # a yaw from the strafe and the walk it makes, and a sideways drift walking straight
+    out[:, 2] += -0.25 * out[:, 1] + 0.05 * np.abs(out[:, 0])
+    out[:, 1] += 0.06 * out[:, 0]
     return out
 
 
@@ -65,6 +65,7 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
     cmap = CommandMap(
         (odd(0.2, 1.05), odd(0.1, 1.3), yaw),
         {(i, j): odd(ends[i], rng.uniform(0.8, 1.2)) for i, j in PAIRS},
+        tuple(odd(end, rng.uniform(0.8, 1.2)) for end in ends),
         {(i, j): pl((-ends[j], rng.uniform(-0.03, 0.03)), (0.0, 0.0),
                     (ends[j], rng.uniform(-0.03, 0.03))) for i, j in PAIRS},
         (0.06, 0.03, 0.15))
@@ -78,8 +79,8 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
     assert cmap(np.zeros(3)) == pytest.approx([0.0, 0.0, 0.0])
 
 
-def test_a_map_written_before_the_beside_maps_is_refused_with_the_reason() -> None:
-    old = json.dumps({'alone': [], 'moving': [], 'wz_from_vx': {}, 'wz_from_vy': {},
-                      'blend': [0.06, 0.03, 0.15]})
-    with pytest.raises(ValueError, match='moving'):
-        CommandMap.from_json(old)
+def test_a_map_of_an_older_form_is_refused_with_the_reason() -> None:
+    for old in ({'alone': [], 'moving': [], 'wz_from_vx': {}, 'wz_from_vy': {}},
+                {'alone': [], 'beside': {}, 'offset': {}}):
+        with pytest.raises(ValueError, match='before the maps beside'):
+            CommandMap.from_json(json.dumps({**old, 'blend': [0.06, 0.03, 0.15]}))
