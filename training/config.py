@@ -226,10 +226,11 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: climbing rate penalty four times v6w's, whose -1.0 weighs -0.008 per s against ~5 per s
 #: of the tracking terms: calmer and slower, 2 stalls in 10 ascents; back to -1.0. v7h:
 #: -4.0 again, with the course's command practised on the climbing tiles: as calm as the
-#: baseline at 0.137 m/s. v7i: -10.0. v7l: -14.0, with v7k's course practice.)
+#: baseline at 0.137 m/s. v7i: -10.0. v7l: -14.0, with v7k's course practice: one stall in
+#: ten ascents and a yaw drift of 0.054; back to -10.0.)
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -14.0, 'climb_lin_vel_tracking': 0.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -10.0, 'climb_lin_vel_tracking': 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -446,11 +447,13 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # v7k: v7i with three in four climbing-tile robots on the course's command: the speed
     # the -10.0 penalty cost, bought back with more practice? (10/10 at 0.136 m/s, 19 %
     # calmer than the baseline; one descent stalled on the slipperiest feet.) v7l: v7k
-    # with the climbing rate penalty at -14.0.
+    # with the climbing rate penalty at -14.0 (9/10, 23 % calmer than the baseline at its
+    # speed, one stall, yaw drift 0.054: past the trade's sweet spot). v7m: v7k with every
+    # climbing-tile robot on the course's command (``climb_course_prob`` 1.0).
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
-            vy_range=(-0.14, 0.14), climb_course_prob=0.75),
+            vy_range=(-0.14, 0.14), climb_course_prob=1.0),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
                                     stair_share=0.75, descent_share=0.0))
     # (v7c: 600 updates instead of 300, v6z continued: see training/README.md.)
