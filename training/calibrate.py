@@ -82,7 +82,13 @@ def _zero(levels: tuple[float, ...]) -> PiecewiseLinear:
 
 
 PAIRS: tuple[tuple[int, int], ...] = tuple((i, j) for i in range(3) for j in range(3) if i != j)
-"""(axis, other axis): the order of :class:`CommandMap`'s ``beside`` and ``offset`` maps."""
+"""(axis, other axis): the order of :class:`CommandMap`'s ``offset`` maps."""
+SIGNS = (1, -1)
+BESIDE: tuple[tuple[int, int, int], ...] = tuple((i, j, sj) for i, j in PAIRS for sj in SIGNS)
+"""(axis, other axis, its sign): the keys of :class:`CommandMap`'s ``beside`` maps."""
+BOTH: tuple[tuple[int, int, int], ...] = tuple((i, sj, sk) for i in range(3) for sj in SIGNS
+                                               for sk in SIGNS)
+"""(axis, sign of the first other axis, sign of the second): the keys of ``both``."""
 
 
 def _others(i: int) -> tuple[int, int]:
@@ -90,26 +96,40 @@ def _others(i: int) -> tuple[int, int]:
     return j, k
 
 
+def _sign_name(sign: int) -> str:
+    return '+' if sign > 0 else '-'
+
+
+def _beside_name(i: int, j: int, sj: int) -> str:
+    return f'{AXES[i]}|{AXES[j]}{_sign_name(sj)}'
+
+
+def _both_name(i: int, sj: int, sk: int) -> str:
+    j, k = _others(i)
+    return f'{AXES[i]}|{AXES[j]}{_sign_name(sj)}{AXES[k]}{_sign_name(sk)}'
+
+
 @dataclasses.dataclass(frozen=True)
 class CommandMap:
     """The operator's ``(vx, vy, wz)`` -> the network's.
 
     Axis ``i`` goes through ``alone[i]`` when it is the only one commanded, through
-    ``beside[(i, j)]`` once axis ``j`` moves too and through ``both[i]`` once both other
-    axes move (the shortfall of a small command is that of a gait that barely moves: a
-    robot already walking forward strafes 0.05 m/s without it; and the network walks
-    forward beside a strafe slower than beside a turn, so each case has a map of its
-    own). With ``s_j = clip(|c_j| / blend_j, 0, 1)`` the four maps are the corners of the
-    square ``(s_j, s_k)``, interpolated linearly over its two triangles: weight
-    ``min(s_j, s_k)`` on ``both``, ``s_j - min`` on ``beside[(i, j)]``, ``1 - max`` on
-    ``alone``. Each axis also gets an offset of each other axis's command
-    (``offset[(i, j)](c_j)``): the yaw a strafe turns with, the sideways drift of a
-    straight walk.
+    ``beside[(i, j, sign c_j)]`` once axis ``j`` moves too and through ``both[(i, sign
+    c_j, sign c_k)]`` once both other axes move (the shortfall of a small command is that
+    of a gait that barely moves: a robot already walking forward strafes 0.05 m/s without
+    it; the network walks forward beside a strafe slower than beside a turn, and a
+    tripod gait strafes along one diagonal better than along the other, so each case has
+    a map of its own). With ``s_j = clip(|c_j| / blend_j, 0, 1)`` the maps are the
+    corners of the square ``(s_j, s_k)``, interpolated linearly over its two triangles:
+    weight ``min(s_j, s_k)`` on ``both``, ``s_j - min`` on ``beside`` j, ``1 - max`` on
+    ``alone`` (continuous where a sign flips: the weight of its maps is 0 there). Each
+    axis also gets an offset of each other axis's command (``offset[(i, j)](c_j)``): the
+    yaw a strafe turns with, the sideways drift of a straight walk.
     """
 
     alone: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
-    beside: Mapping[tuple[int, int], PiecewiseLinear]
-    both: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
+    beside: Mapping[tuple[int, int, int], PiecewiseLinear]
+    both: Mapping[tuple[int, int, int], PiecewiseLinear]
     offset: Mapping[tuple[int, int], PiecewiseLinear]
     blend: tuple[float, float, float]
 
@@ -117,25 +137,33 @@ class CommandMap:
     def identity(cls, cfg: CalibrationConfig) -> 'CommandMap':
         levels = (cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)
         maps = (_identity(levels[0]), _identity(levels[1]), _identity(levels[2]))
-        return cls(maps, {(i, j): maps[i] for i, j in PAIRS}, maps,
+        return cls(maps, {key: maps[key[0]] for key in BESIDE},
+                   {key: maps[key[0]] for key in BOTH},
                    {(i, j): _zero(levels[j]) for i, j in PAIRS}, cfg.blend)
 
     def activity(self, command: np.ndarray) -> np.ndarray:
         """(N, 3) ``s_i``: how far each axis moves, 1 from ``blend_i`` on."""
         return np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
 
-    def _combine(self, cols: list, s: list, ev: Callable, minimum: Callable,
+    def _combine(self, cols: list, s: list, pos: list, ev: Callable, minimum: Callable,
                  maximum: Callable) -> list:
-        """Each axis's mapped command from the columns ``cols`` and activities ``s``, in
-        numpy or torch (``ev(map, x)`` evaluates a map; ``minimum``/``maximum`` pairwise)."""
+        """Each axis's mapped command from the columns ``cols``, activities ``s`` and
+        ``pos`` (1 where a column is positive, else 0), in numpy or torch (``ev(map, x)``
+        evaluates a map; ``minimum``/``maximum`` pairwise)."""
+        def signed(sign: int, p):
+            return p if sign > 0 else 1 - p
         out = []
         for i in range(3):
             j, k = _others(i)
+            x = cols[i]
             both = minimum(s[j], s[k])
-            out.append((1 - maximum(s[j], s[k])) * ev(self.alone[i], cols[i])
-                       + (s[j] - both) * ev(self.beside[(i, j)], cols[i])
-                       + (s[k] - both) * ev(self.beside[(i, k)], cols[i])
-                       + both * ev(self.both[i], cols[i])
+            beside_j = sum(signed(sj, pos[j]) * ev(self.beside[(i, j, sj)], x) for sj in SIGNS)
+            beside_k = sum(signed(sk, pos[k]) * ev(self.beside[(i, k, sk)], x) for sk in SIGNS)
+            beside_both = sum(signed(sj, pos[j]) * signed(sk, pos[k])
+                              * ev(self.both[(i, sj, sk)], x) for sj in SIGNS for sk in SIGNS)
+            out.append((1 - maximum(s[j], s[k])) * ev(self.alone[i], x)
+                       + (s[j] - both) * beside_j + (s[k] - both) * beside_k
+                       + both * beside_both
                        + ev(self.offset[(i, j)], cols[j]) + ev(self.offset[(i, k)], cols[k]))
         return out
 
@@ -143,6 +171,7 @@ class CommandMap:
         c = np.atleast_2d(np.asarray(command, dtype=np.float64))
         s = self.activity(c)
         out = self._combine([c[:, i] for i in range(3)], [s[:, i] for i in range(3)],
+                            [(c[:, i] > 0).astype(np.float64) for i in range(3)],
                             lambda f, x: f(x), np.minimum, np.maximum)
         return np.stack(out, axis=1).reshape(np.shape(command))
 
@@ -152,14 +181,15 @@ class CommandMap:
 
         cols = [command[:, i:i + 1] for i in range(3)]
         s = [torch.clamp(torch.abs(c) / b, 0.0, 1.0) for c, b in zip(cols, self.blend)]
-        return torch.cat(self._combine(cols, s, lambda f, x: f.torch(x), torch.minimum,
+        pos = [(c > 0).to(command.dtype) for c in cols]
+        return torch.cat(self._combine(cols, s, pos, lambda f, x: f.torch(x), torch.minimum,
                                        torch.maximum), dim=1)
 
     def to_json(self) -> str:
         return json.dumps({'alone': [f.to_dict() for f in self.alone],
-                           'beside': {f'{AXES[i]}|{AXES[j]}': self.beside[(i, j)].to_dict()
-                                      for i, j in PAIRS},
-                           'both': [f.to_dict() for f in self.both],
+                           'beside': {_beside_name(*key): self.beside[key].to_dict()
+                                      for key in BESIDE},
+                           'both': {_both_name(*key): self.both[key].to_dict() for key in BOTH},
                            'offset': {f'{AXES[i]}<{AXES[j]}': self.offset[(i, j)].to_dict()
                                       for i, j in PAIRS},
                            'blend': list(self.blend)})
@@ -167,17 +197,17 @@ class CommandMap:
     @classmethod
     def from_json(cls, text: str) -> 'CommandMap':
         d = json.loads(text)
-        if 'both' not in d:
-            raise ValueError('a command map from before the maps beside each other axis '
-                             '("moving" or "beside" without "both"): its ONNX file carries it '
-                             'in the graph, this reader does not')
+        if not isinstance(d.get('both'), dict):
+            raise ValueError('a command map of an older form (one "moving" map per axis, or '
+                             '"beside"/"both" maps without the other axes\' signs): its ONNX '
+                             'file carries it in the graph, this reader does not')
 
-        def maps(key: str, names: Callable[[int, int], str]) -> dict:
-            return {(i, j): PiecewiseLinear.from_dict(d[key][names(i, j)]) for i, j in PAIRS}
-        return cls(tuple(PiecewiseLinear.from_dict(f) for f in d['alone']),  # type: ignore
-                   maps('beside', lambda i, j: f'{AXES[i]}|{AXES[j]}'),
-                   tuple(PiecewiseLinear.from_dict(f) for f in d['both']),  # type: ignore
-                   maps('offset', lambda i, j: f'{AXES[i]}<{AXES[j]}'), tuple(d['blend']))
+        read = PiecewiseLinear.from_dict
+        return cls(tuple(read(f) for f in d['alone']),  # type: ignore[arg-type]
+                   {key: read(d['beside'][_beside_name(*key)]) for key in BESIDE},
+                   {key: read(d['both'][_both_name(*key)]) for key in BOTH},
+                   {(i, j): read(d['offset'][f'{AXES[i]}<{AXES[j]}']) for i, j in PAIRS},
+                   tuple(d['blend']))
 
 
 def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -252,13 +282,17 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
         def moved(f: PiecewiseLinear, rows: np.ndarray, i: int, at: int) -> PiecewiseLinear:
             """``f`` moved by axis ``i``'s errors over ``rows``, at axis ``at``'s command."""
             return _update(f, commands[rows, at], err[rows, i], cfg.step, cfg.limits[i])
+        sign = np.sign(commands)
         cmap = CommandMap(
             tuple(moved(cmap.alone[i], alone & moving[:, i], i, i)  # type: ignore[arg-type]
                   for i in range(3)),
-            {(i, j): moved(cmap.beside[(i, j)], moving[:, i] & (s[:, j] >= 1)
-                           & (s[:, 3 - i - j] == 0), i, i) for i, j in PAIRS},
-            tuple(moved(cmap.both[i], moving[:, i]  # type: ignore[arg-type]
-                        & np.all(s[:, list(_others(i))] >= 1, axis=1), i, i) for i in range(3)),
+            {(i, j, sj): moved(cmap.beside[(i, j, sj)], moving[:, i] & (s[:, j] >= 1)
+                               & (sign[:, j] == sj) & (s[:, 3 - i - j] == 0), i, i)
+             for i, j, sj in BESIDE},
+            {(i, sj, sk): moved(cmap.both[(i, sj, sk)], moving[:, i]
+                                & np.all(s[:, list(_others(i))] >= 1, axis=1)
+                                & np.all(sign[:, list(_others(i))] == (sj, sk), axis=1), i, i)
+             for i, sj, sk in BOTH},
             {(i, j): moved(cmap.offset[(i, j)], alone & moving[:, j], i, j) for i, j in PAIRS},
             cfg.blend)
     return cmap, history

@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from training.calibrate import PAIRS, CommandMap, PiecewiseLinear, fit, fitting_commands
+from training.calibrate import (BESIDE, BOTH, PAIRS, CommandMap, PiecewiseLinear, fit,
+                                fitting_commands)
 from training.config import CalibrationConfig
 
 CFG = CalibrationConfig()
@@ -21,6 +22,8 @@ def robot(mapped: np.ndarray) -> np.ndarray:
                        np.maximum(s[:, 0], s[:, 1])], axis=1)
     out = np.sign(mapped) * np.maximum(np.abs(mapped) - dead * (1 - others), 0.0) * gain
     out[:, 1] *= np.where(mapped[:, 1] < 0, 0.9, 1.0)  # strafes right slower than left
+    # and slower along one diagonal (forward-left, backward-right) than the other
+    out[:, 1] *= np.where(mapped[:, 0] * mapped[:, 1] > 0, 1.0 - 0.5 * s[:, 0], 1.0)
     out[:, 0] *= 1.0 - 0.3 * s[:, 1]  # walks forward slower beside a strafe ...
     out[:, 2] *= 1.0 + 0.3 * s[:, 0]  # ... and turns faster beside a walk
     # a yaw from the strafe and the walk it makes, and a sideways drift walking straight
@@ -30,8 +33,8 @@ def robot(mapped: np.ndarray) -> np.ndarray:
 
 
 def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None:
-    # headroom past the training range: this robot needs 0.14 m/s asked for 0.1
-    cfg = dataclasses.replace(CFG, iterations=10, limits=(0.3, 0.2, 0.7))
+    # headroom past the training range: this robot needs 0.2 m/s asked to strafe 0.1
+    cfg = dataclasses.replace(CFG, iterations=10, limits=(0.3, 0.3, 0.7))
     cmap, history = fit(lambda m, c: robot(m(c)), cfg)
     assert history[0]['within_alone'] < 0.5  # uncalibrated: most commands miss
     commands, _ = fitting_commands(cfg)
@@ -64,8 +67,8 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
     yaw = pl((-0.5, -0.55), (-0.1, -0.18), (0.0, 0.0), (0.1, 0.18), (0.5, 0.55))
     cmap = CommandMap(
         (odd(0.2, 1.05), odd(0.1, 1.3), yaw),
-        {(i, j): odd(ends[i], rng.uniform(0.8, 1.2)) for i, j in PAIRS},
-        tuple(odd(end, rng.uniform(0.8, 1.2)) for end in ends),
+        {key: odd(ends[key[0]], rng.uniform(0.8, 1.2)) for key in BESIDE},
+        {key: odd(ends[key[0]], rng.uniform(0.8, 1.2)) for key in BOTH},
         {(i, j): pl((-ends[j], rng.uniform(-0.03, 0.03)), (0.0, 0.0),
                     (ends[j], rng.uniform(-0.03, 0.03))) for i, j in PAIRS},
         (0.06, 0.03, 0.15))
@@ -77,10 +80,17 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
     np.testing.assert_allclose(CommandMap.from_json(cmap.to_json())(commands), expected,
                                atol=1e-5)
     assert cmap(np.zeros(3)) == pytest.approx([0.0, 0.0, 0.0])
+    for axis in range(3):  # continuous where another axis's sign, and so its maps, flip
+        at = np.array([0.12, 0.05, 0.3])
+        at[axis] = 1e-7
+        flipped = at.copy()
+        flipped[axis] = -1e-7
+        np.testing.assert_allclose(cmap(at), cmap(flipped), atol=1e-5)
 
 
 def test_a_map_of_an_older_form_is_refused_with_the_reason() -> None:
     for old in ({'alone': [], 'moving': [], 'wz_from_vx': {}, 'wz_from_vy': {}},
-                {'alone': [], 'beside': {}, 'offset': {}}):
-        with pytest.raises(ValueError, match='before the maps beside'):
+                {'alone': [], 'beside': {}, 'offset': {}},
+                {'alone': [], 'beside': {}, 'both': [], 'offset': {}}):
+        with pytest.raises(ValueError, match='older form'):
             CommandMap.from_json(json.dumps({**old, 'blend': [0.06, 0.03, 0.15]}))
