@@ -449,7 +449,8 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # calmer than the baseline; one descent stalled on the slipperiest feet.) v7l: v7k
     # with the climbing rate penalty at -14.0 (9/10, 23 % calmer than the baseline at its
     # speed, one stall, yaw drift 0.054: past the trade's sweet spot). v7m: v7k with every
-    # climbing-tile robot on the course's command (``climb_course_prob`` 1.0).
+    # climbing-tile robot on the course's command (``climb_course_prob`` 1.0). (10/10 at
+    # 0.148 m/s, 21.3 % calmer than the baseline: the ascent target; descent 10/10.)
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
