@@ -450,7 +450,8 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # with the climbing rate penalty at -14.0 (9/10, 23 % calmer than the baseline at its
     # speed, one stall, yaw drift 0.054: past the trade's sweet spot). v7m: v7k with every
     # climbing-tile robot on the course's command (``climb_course_prob`` 1.0). (10/10 at
-    # 0.148 m/s, 21.3 % calmer than the baseline: the ascent target; descent 10/10.)
+    # 0.148 m/s, 21.3 % calmer than the baseline: the ascent target; descent 10/10.) v7n:
+    # v7m over seed 2.
     stage3_env = dataclasses.replace(
         stage2_env, commands=dataclasses.replace(
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
