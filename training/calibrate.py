@@ -6,10 +6,10 @@ yaw 0.1 / 0.2 / 0.3 rad/s -> 0.03 / 0.12 / 0.24) and a yaw rate that grows with 
 speed (0.1 m/s left turns it at -0.024 rad/s). The network does reach the commanded
 velocities, at larger commands. A :class:`CommandMap` is the inverse of that response,
 fitted in simulation on commands and robots apart from the sweep's: each axis through
-a piecewise-linear map of itself (one alone, one beside each other moving axis), plus a
-piecewise-linear offset of each other axis's command (to cancel the yaw and the sideways
-drift under pure translation). The map is baked into the
-exported ONNX in front of the network (:func:`calibrated_module`), so the file keeps
+piecewise-linear maps of itself (alone, beside each other moving axis, beside both, per
+the signs of the others), plus a piecewise-linear offset of each other axis's command (to
+cancel the yaw and the sideways drift under pure translation). The map is baked into the
+exported ONNX in front of the network (:func:`calibrated_onnx`), so the file keeps
 the observation contract (slice 6:9 is the operator's command) and a third party sees
 the calibrated behaviour with nothing to add.
 
