@@ -210,11 +210,11 @@ class CommandMap:
                    tuple(d['blend']))
 
 
-def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(M, 3) commands and (M,) the axis each sweeps: every axis at every fitting level,
+def fitting_commands(cfg: CalibrationConfig) -> np.ndarray:
+    """(M, 3) commands: every axis at every fitting level,
     both signs, alone (first), beside each other axis at ``cfg.moving_with`` (both signs)
     and beside both of them (all four sign pairs)."""
-    rows: list[tuple[np.ndarray, int]] = []
+    rows: list[np.ndarray] = []
     for stage in ('alone', 'beside', 'both'):
         for axis, levels in enumerate((cfg.vx_levels, cfg.vy_levels, cfg.wz_levels)):
             j, k = _others(axis)
@@ -229,8 +229,8 @@ def fitting_commands(cfg: CalibrationConfig) -> tuple[np.ndarray, np.ndarray]:
                         c[axis] = sign * level
                         for other, other_sign in partner.items():
                             c[other] = other_sign * cfg.moving_with[other]
-                        rows.append((c, axis))
-    return np.array([c for c, _ in rows]), np.array([a for _, a in rows])
+                        rows.append(c)
+    return np.array(rows)
 
 
 def _update(f: PiecewiseLinear, at: np.ndarray, error: np.ndarray, step: float,
@@ -259,7 +259,7 @@ Measure = Callable[['CommandMap', np.ndarray], np.ndarray]
 def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict]]:
     """Fit the map; ``measure(map, commands)`` returns the achieved (M, 3) velocities."""
     cmap = CommandMap.identity(cfg)
-    commands, _ = fitting_commands(cfg)
+    commands = fitting_commands(cfg)
     alone = np.count_nonzero(commands, axis=1) == 1
     history = []
     for it in range(cfg.iterations):

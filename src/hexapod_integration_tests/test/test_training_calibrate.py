@@ -37,7 +37,7 @@ def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None
     cfg = dataclasses.replace(CFG, iterations=10, limits=(0.3, 0.3, 0.7))
     cmap, history = fit(lambda m, c: robot(m(c)), cfg)
     assert history[0]['within_alone'] < 0.5  # uncalibrated: most commands miss
-    commands, _ = fitting_commands(cfg)
+    commands = fitting_commands(cfg)
     rng = np.random.default_rng(1)  # and commands it was not fitted on
     others = rng.uniform([-0.2, -0.1, -0.5], [0.2, 0.1, 0.5], (40, 3))
     others[:20] *= np.eye(3)[rng.integers(0, 3, 20)]  # half of them along one axis
