@@ -389,6 +389,12 @@ class TrainConfig:
     """Where checkpoints, TensorBoard logs, plots and the exported ONNX go."""
     calibration: CalibrationConfig = dataclasses.field(default_factory=CalibrationConfig)
     """The command map fitted to the last stage's policy (the shipped file carries it)."""
+    soup_seeds: tuple[int, ...] = ()
+    """Further seeds of the last stage: each trains it again from the same starting weights
+    (into ``<run>/<stage>_seed<N>``, seeded as ``--seed N`` would), and the network the map
+    is fitted to is the mean of their weights and the main seed's (``training.soup``, in
+    ``<run>/soup``). Empty: the main seed's network alone. One fine-tune's stair figures
+    depend on its seed as much as on its config; the mean of two measures the config."""
 
 
 def default_config(smoke: bool = False) -> TrainConfig:
@@ -478,7 +484,9 @@ def default_config(smoke: bool = False) -> TrainConfig:
         calibration = dataclasses.replace(calibration, vx_levels=(0.1,), vy_levels=(0.05,),
                                           wz_levels=(0.3,), iterations=1, robots=1,
                                           hold_s=3.0)
-    return TrainConfig(calibration=calibration, stages=(
+    # Policy v7o: the mean of v7m's and v7n's networks (seeds 1 and 2 of one stage 3) was
+    # calmer on the ascent and tracked better than either (training/README.md).
+    return TrainConfig(calibration=calibration, soup_seeds=(2,), stages=(
         StageConfig('stage1', stage1_env, RewardConfig(weights=dict(STAGE1_REWARDS)),
                     stage1_ppo),
         StageConfig('stage2', stage2_env, RewardConfig(weights=dict(STAGE2_REWARDS),

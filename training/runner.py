@@ -78,11 +78,13 @@ def _format_eta(seconds: float) -> str:
 
 
 class StageRunner:
-    """Trains one stage into ``run_dir/<stage.name>``; resumes from its last checkpoint."""
+    """Trains one stage into ``run_dir/<dir_name or stage.name>``; resumes from its last
+    checkpoint."""
 
-    def __init__(self, stage: StageConfig, run_dir: pathlib.Path, seed: int) -> None:
+    def __init__(self, stage: StageConfig, run_dir: pathlib.Path, seed: int,
+                 dir_name: str | None = None) -> None:
         self.stage = stage
-        self.dir = run_dir / stage.name
+        self.dir = run_dir / (dir_name or stage.name)
         self.dir.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(seed)
         torch.set_num_threads(2)

@@ -5,8 +5,11 @@ continues from the last one; stage 2 starts from stage 1's final weights. Each s
 records its config (``stage_config.json``); a stage whose config has changed since is
 neither skipped nor resumed (the run stops and names the fields) until ``--restart``
 discards it and the stages after it. Each stage exports ``policy.onnx`` (checked
-against torch to 1e-5). ``--ship`` evaluates the last stage's policy and installs it as
-``hexapod_policy/models/policy.onnx`` with a sidecar ``policy.json`` (config, seed,
+against torch to 1e-5). With ``TrainConfig.soup_seeds`` the last stage is trained again
+from the same weights with each further seed (``<stage>_seed<N>``) and the seeds' networks
+are averaged (``soup/policy.onnx``). The command map is fitted to the last network
+(``calibration/``). ``--ship`` evaluates that policy and installs it as
+``hexapod_policy/models/policy.onnx`` with a sidecar ``policy.json`` (config, seeds,
 command, revision, training time, evaluation, speed).
 
     python -m training.train                 # the full curriculum (runs/train)
@@ -150,19 +153,29 @@ def export_stage(runner, stage: StageConfig, onnx_path: pathlib.Path, revision: 
                   'revision': revision, 'seed': seed}, limits=trained_for(stage.env))
 
 
-def reexport(config: TrainConfig, run_dir: pathlib.Path, revision: str) -> pathlib.Path:
-    """Export the last stage's final checkpoint again with the current contract code (a
-    run trained before a contract key existed ships with it; the weights are the same)."""
+def stage_dir_name(name: str, seed: int | str | None = None) -> str:
+    """Where a stage trains: under its name, or ``<name>_seed<N>`` for a soup's further
+    seed (``seed='*'``: the glob of them all)."""
+    return name if seed is None else f'{name}_seed{seed}'
+
+
+def reexport(config: TrainConfig, run_dir: pathlib.Path, revision: str,
+             seed: int | None = None) -> pathlib.Path:
+    """Export the last stage's final checkpoint (of the run's seed, or a soup's further
+    ``seed``) again with the current contract code (a run trained before a contract key
+    existed ships with it; the weights are the same)."""
     from training.runner import StageRunner
 
     index = len(config.stages) - 1
     stage = config.stages[index]
-    runner = StageRunner(stage, run_dir, config.seed + index)
-    runner.load(run_dir / stage.name / 'final.pt')
-    onnx_path = run_dir / stage.name / 'policy.onnx'
+    run_seed = config.seed if seed is None else seed
+    dir_name = stage_dir_name(stage.name, seed)
+    runner = StageRunner(stage, run_dir, run_seed + index, dir_name)
+    runner.load(run_dir / dir_name / 'final.pt')
+    onnx_path = run_dir / dir_name / 'policy.onnx'
     trained_rev = json.loads(_metadata(onnx_path).get('training.revision',
                                                       json.dumps(revision)))
-    export_stage(runner, stage, onnx_path, trained_rev, config.seed)
+    export_stage(runner, stage, onnx_path, trained_rev, run_seed)
     error = max_export_error(runner.alg.get_policy(), onnx_path)
     if error > EXPORT_TOLERANCE:
         raise RuntimeError(f'{onnx_path}: torch and onnxruntime differ by {error:.2e}')
@@ -171,36 +184,40 @@ def reexport(config: TrainConfig, run_dir: pathlib.Path, revision: str) -> pathl
 
 
 def run_stage(config: TrainConfig, index: int, run_dir: pathlib.Path,
-              revision: str) -> dict:
-    """Train (or resume, or skip) stage ``index``; export its ONNX; return its summary."""
+              revision: str, seed: int | None = None) -> dict:
+    """Train (or resume, or skip) stage ``index`` with the run's seed, or with a soup's
+    further ``seed`` (from the same starting weights); export its ONNX; return its
+    summary."""
     from training.runner import StageRunner
 
     stage = config.stages[index]
-    stage_dir = run_dir / stage.name
+    run_seed = config.seed if seed is None else seed
+    name = stage_dir_name(stage.name, seed)
+    stage_dir = run_dir / name
     summary_path = stage_dir / 'summary.json'
     check_stage_config(stage, stage_dir)
     if (stage_dir / 'final.pt').exists() and (stage_dir / 'policy.onnx').exists():
-        LOG.info('%s already trained (%s); skipping', stage.name, stage_dir / 'final.pt')
+        LOG.info('%s already trained (%s); skipping', name, stage_dir / 'final.pt')
         return json.loads(summary_path.read_text())
-    runner = StageRunner(stage, run_dir, config.seed + index)
+    runner = StageRunner(stage, run_dir, run_seed + index, name)
     checkpoints = runner.checkpoints()
     if checkpoints:
-        LOG.info('%s: resuming from %s', stage.name, checkpoints[-1])
+        LOG.info('%s: resuming from %s', name, checkpoints[-1])
         runner.load(checkpoints[-1])
     elif stage.init_from:
         init = run_dir / stage.init_from / 'final.pt'
-        LOG.info('%s: initialised from %s', stage.name, init)
+        LOG.info('%s: initialised from %s', name, init)
         runner.load(init, weights_only=True)
     summary = runner.train()
     onnx_path = stage_dir / 'policy.onnx'
-    export_stage(runner, stage, onnx_path, revision, config.seed)
+    export_stage(runner, stage, onnx_path, revision, run_seed)
     summary['export_max_abs_error'] = max_export_error(runner.alg.get_policy(), onnx_path)
     if summary['export_max_abs_error'] > EXPORT_TOLERANCE:
         raise RuntimeError(f'{onnx_path}: torch and onnxruntime differ by '
                            f"{summary['export_max_abs_error']:.2e} > {EXPORT_TOLERANCE}")
     summary_path.write_text(json.dumps(summary, indent=2, default=float))
     LOG.info('%s done in %.0f s: %.0f env steps/s = %.0f%% of the physics ceiling (%.0f)',
-             stage.name, summary['wall_s'], summary['collect_steps_per_s_mean'],
+             name, summary['wall_s'], summary['collect_steps_per_s_mean'],
              100 * summary['fraction_of_ceiling'], summary['physics_ceiling_steps_per_s'])
     return summary
 
@@ -221,11 +238,31 @@ def sweep_headline(model: pathlib.Path) -> dict:
         for name in ('nominal', 'randomized', 'rough')}}
 
 
-def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
-    """The last stage's policy with its fitted command map (``training.calibrate``) in
-    ``<run>/calibration/policy.onnx``, or the stage's own file when calibration is off.
+def final_network(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
+    """The last stage's network, or with ``soup_seeds`` the mean of its seeds' networks
+    (``<run>/soup/policy.onnx``, averaged again on every call: it takes a second and the
+    same files give the same bytes)."""
+    from training.soup import soup_files
 
-    Resumable: a map fitted to the same stage file (by hash) with the same settings is
+    name = config.stages[-1].name
+    source = run_dir / name / 'policy.onnx'
+    if not config.soup_seeds or not source.exists():
+        return source
+    parts = [source] + [run_dir / stage_dir_name(name, s) / 'policy.onnx'
+                        for s in config.soup_seeds]
+    missing = [str(p) for p in parts if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f'the soup of {name} needs {", ".join(missing)}: train it with '
+                                f'--stages {name}')
+    return soup_files(parts, run_dir / 'soup' / 'policy.onnx')
+
+
+def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
+    """The final network (``final_network``) with its fitted command map
+    (``training.calibrate``) in ``<run>/calibration/policy.onnx``, or the network itself
+    when calibration is off.
+
+    Resumable: a map fitted to the same network file (by hash) with the same settings is
     kept; any other change fits it again.
     """
     import hashlib
@@ -233,7 +270,7 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     from training.calibrate import calibrate_file
 
     stage = config.stages[-1]
-    source = run_dir / stage.name / 'policy.onnx'
+    source = final_network(config, run_dir)
     if not config.calibration.enabled or not source.exists():
         return source
     out_dir = run_dir / 'calibration'
@@ -255,11 +292,15 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
     sidecar."""
     from training.evaluate import evaluate
 
-    stage_file = run_dir / config.stages[-1].name / 'policy.onnx'
-    reexported = TrainedFor.from_metadata(_metadata(stage_file)) is None
-    if reexported:
-        reexport(config, run_dir, revision)
+    name = config.stages[-1].name
+    reexported = False
+    for seed in (None, *config.soup_seeds):
+        stage_file = run_dir / stage_dir_name(name, seed) / 'policy.onnx'
+        if TrainedFor.from_metadata(_metadata(stage_file)) is None:
+            reexport(config, run_dir, revision, seed)
+            reexported = True
     final = calibrate(config, run_dir)
+    network = final_network(config, run_dir)
     evaluation = {t: {k: v for k, v in evaluate(final, t, episodes).items()
                       if k != 'per_episode'} for t in ('flat', 'rough')}
     evaluation['sweep'] = sweep_headline(final)
@@ -267,12 +308,13 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
     target = SHIP_DIR / 'policy.onnx'
     shutil.copyfile(final, target)
     sidecar = {
-        'command': command, 'seed': config.seed, 'revision': revision,
+        'command': command, 'seed': config.seed, 'soup_seeds': list(config.soup_seeds),
+        'revision': revision,
         'trained_at': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         'training_wall_s': {k: v.get('wall_s') for k, v in summaries.items()},
         'stages': summaries, 'evaluation': evaluation, 'reexported': reexported,
         'calibration': (json.loads((final.parent / 'calibration.json').read_text())
-                        if final != stage_file else None),
+                        if final != network else None),
         'config': dataclasses.asdict(config),
     }
     (SHIP_DIR / 'policy.json').write_text(json.dumps(sidecar, indent=2, default=str) + '\n')
@@ -310,10 +352,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.restart is not None:
         if args.restart not in names:
             parser.error(f'--restart: no stage {args.restart!r} (stages: {", ".join(names)})')
-        for name in names[names.index(args.restart):]:
-            if (run_dir / name).exists():
-                LOG.info('--restart: discarding %s', run_dir / name)
-                shutil.rmtree(run_dir / name)
+        discard = [run_dir / n for n in names[names.index(args.restart):]]
+        discard += sorted(run_dir.glob(stage_dir_name(names[-1], '*')))
+        discard.append(run_dir / 'soup')
+        for path in discard:
+            if path.exists():
+                LOG.info('--restart: discarding %s', path)
+                shutil.rmtree(path)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / 'config.json').write_text(json.dumps(dataclasses.asdict(config), indent=2,
                                                     default=str))
@@ -322,7 +367,11 @@ def main(argv: list[str] | None = None) -> int:
     for index, name in enumerate(names):
         if name in wanted:
             summaries[name] = run_stage(config, index, run_dir, revision)
-    plot_curves(run_dir, names)
+    extra = [stage_dir_name(names[-1], s) for s in config.soup_seeds]
+    if names[-1] in wanted:
+        for seed, name in zip(config.soup_seeds, extra):
+            summaries[name] = run_stage(config, len(names) - 1, run_dir, revision, seed)
+    plot_curves(run_dir, names + extra)
     calibrate(config, run_dir)
     if args.ship:
         command = 'python -m training.train ' + ' '.join(argv or sys.argv[1:])

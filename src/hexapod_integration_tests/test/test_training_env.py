@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import pathlib
+import shutil
 
 import mujoco
 import numpy as np
@@ -84,17 +85,36 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
         assert summary['iterations'] == default_config(smoke=True).stages[0].ppo.max_iterations
         assert summary['export_max_abs_error'] <= 1e-5
     assert (tmp_path / 'reward_stage1.png').is_file()
+    # The soup: stage 3 again with each further seed from stage 2's weights, then the mean.
+    smoke = default_config(smoke=True)
+    assert smoke.soup_seeds == default_config().soup_seeds == (2,)
+    seeded = tmp_path / 'stage3_seed2'
+    assert json.loads((seeded / 'summary.json').read_text())['iterations'] == \
+        smoke.stages[-1].ppo.max_iterations
+    assert (tmp_path / 'reward_stage3_seed2.png').is_file()
+    import onnx
+    from onnx import numpy_helper
+
+    def weights(path: pathlib.Path) -> dict[str, np.ndarray]:
+        return {i.name: numpy_helper.to_array(i) for i in onnx.load(str(path)).graph.initializer}
+    first, second = weights(tmp_path / 'stage3' / 'policy.onnx'), weights(seeded / 'policy.onnx')
+    soup = weights(tmp_path / 'soup' / 'policy.onnx')
+    floats = [k for k, v in first.items() if v.dtype.kind == 'f' and v.size > 1]
+    assert any(not np.array_equal(first[k], second[k]) for k in floats)  # another seed
+    for k in floats:
+        np.testing.assert_allclose(soup[k], (first[k] + second[k]) / 2, rtol=1e-6, atol=1e-7)
     calibrated = tmp_path / 'calibration' / 'policy.onnx'
     for path in (tmp_path / 'stage3' / 'policy.onnx', calibrated):
         runner = PolicyRunner(path, PolicyContract.build(gait_period=RtmgParams().gait_period))
         runner.obs[:] = 0.1
         assert runner.run().value == 'ok'
-    import onnx
 
     def meta_of(path: pathlib.Path) -> dict[str, str]:
         return {p.key: p.value for p in onnx.load(str(path)).metadata_props}
     meta = meta_of(calibrated)
     assert 'training.command_map' in meta and meta['hexapod.obs_layout_version']
+    assert meta['training.seed'] == '1+2'
+    assert meta_of(seeded / 'policy.onnx')['training.seed'] == '2'
     # the operator is held to the range the map was fitted over, inside the trained one
     trained = json.loads(meta_of(tmp_path / 'stage3' / 'policy.onnx')['hexapod.command_limit'])
     smoke_map = default_config(smoke=True).calibration
@@ -103,7 +123,7 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
         'vy': min(trained['vy'], max(smoke_map.vy_levels)),
         'wz': min(trained['wz'], max(smoke_map.wz_levels))})
     assert json.loads(meta['hexapod.command_limit']) != trained
-    # the file is the stage's network behind its map, nothing else
+    # the file is the soup's network behind its map, nothing else
     from training.calibrate import CommandMap, with_map
     from training.export import contract_for
     from training.tracking import onnx_policy
@@ -112,12 +132,17 @@ def test_smoke_training_of_every_stage_exports_a_policy_the_node_accepts(
     obs = np.random.default_rng(0).normal(0.0, 1.0, (64, OBS_DIM)).astype(np.float32)
     np.testing.assert_allclose(
         onnx_policy(calibrated, contract)(obs),
-        with_map(onnx_policy(tmp_path / 'stage3' / 'policy.onnx', contract), cmap)(obs),
+        with_map(onnx_policy(tmp_path / 'soup' / 'policy.onnx', contract), cmap)(obs),
         atol=1e-4)
     fitted = calibrated.stat().st_mtime_ns
     # Resuming a finished run trains nothing more and keeps the files.
     assert main(['--smoke', '--run-dir', str(tmp_path)]) == 0
     assert calibrated.stat().st_mtime_ns == fitted
+    # A soup whose further seed was never trained names what is missing.
+    from training.train import final_network
+    shutil.rmtree(seeded)
+    with pytest.raises(FileNotFoundError, match='stage3_seed2.*--stages stage3'):
+        final_network(smoke, tmp_path)
 
 
 def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -> None:
@@ -144,12 +169,15 @@ def test_a_stage_whose_config_changed_is_neither_skipped_nor_resumed(tmp_path) -
     # --restart discards the named stage and the ones after it, keeps the earlier.
     (tmp_path / 'stage1').mkdir()
     (tmp_path / 'stage1' / 'keep').write_text('x')
+    for later in ('stage3_seed2', 'stage3_seed5', 'soup'):  # fine-tunes of what is discarded
+        (tmp_path / later).mkdir()
     with pytest.raises(SystemExit):  # no such stage: nothing is discarded
         main(['--smoke', '--run-dir', str(tmp_path), '--restart', 'stage9'])
     assert (tmp_path / 'stage2' / 'stage_config.json').exists()
     assert main(['--smoke', '--run-dir', str(tmp_path), '--restart', 'stage2',
                  '--stages', 'stage1']) == 0
     assert not (tmp_path / 'stage2').exists()
+    assert not any((tmp_path / n).exists() for n in ('stage3_seed2', 'stage3_seed5', 'soup'))
     assert (tmp_path / 'stage1' / 'keep').exists() and (tmp_path / 'stage1' / 'final.pt').exists()
 
 
