@@ -8,9 +8,10 @@ velocities, at larger commands. A :class:`CommandMap` is the inverse of that res
 fitted in simulation on commands and robots apart from the sweep's: each axis through
 piecewise-linear maps of itself (alone, beside each other moving axis, beside both, per
 the signs of the others), plus a piecewise-linear offset of each other axis's command (to
-cancel the yaw and the sideways drift under pure translation). The map is baked into the
-exported ONNX in front of the network (:func:`calibrated_onnx`), so the file keeps
-the observation contract (slice 6:9 is the operator's command) and a third party sees
+cancel the yaw and the sideways drift under pure translation) and one beside both others
+(the yaw of a diagonal walk, which is not the sum of its forward and sideways parts).
+The map is baked into the exported ONNX in front of the network (:func:`calibrated_onnx`),
+so the file keeps the observation contract (slice 6:9 is the operator's command) and a third party sees
 the calibrated behaviour with nothing to add.
 
 The fit is a damped fixed-point iteration: hold every fitting command with the current
@@ -76,9 +77,12 @@ def _identity(levels: tuple[float, ...]) -> PiecewiseLinear:
     return PiecewiseLinear(knots, knots)
 
 
+def _zero_like(f: PiecewiseLinear) -> PiecewiseLinear:
+    return PiecewiseLinear(f.knots, tuple(0.0 for _ in f.knots))
+
+
 def _zero(levels: tuple[float, ...]) -> PiecewiseLinear:
-    knots = _signed_knots(levels)
-    return PiecewiseLinear(knots, tuple(0.0 for _ in knots))
+    return _zero_like(_identity(levels))
 
 
 PAIRS: tuple[tuple[int, int], ...] = tuple((i, j) for i in range(3) for j in range(3) if i != j)
@@ -89,6 +93,8 @@ BESIDE: tuple[tuple[int, int, int], ...] = tuple((i, j, sj) for i, j in PAIRS fo
 BOTH: tuple[tuple[int, int, int], ...] = tuple((i, sj, sk) for i in range(3) for sj in SIGNS
                                                for sk in SIGNS)
 """(axis, sign of the first other axis, sign of the second): the keys of ``both``."""
+CROSS: tuple[tuple[int, int], ...] = tuple((i, sk) for i in range(3) for sk in SIGNS)
+"""(axis, sign of the second other axis): the keys of ``cross``, offsets over the first."""
 
 
 def _others(i: int) -> tuple[int, int]:
@@ -109,6 +115,11 @@ def _both_name(i: int, sj: int, sk: int) -> str:
     return f'{AXES[i]}|{AXES[j]}{_sign_name(sj)}{AXES[k]}{_sign_name(sk)}'
 
 
+def _cross_name(i: int, sk: int) -> str:
+    j, k = _others(i)
+    return f'{AXES[i]}<{AXES[j]}|{AXES[k]}{_sign_name(sk)}'
+
+
 @dataclasses.dataclass(frozen=True)
 class CommandMap:
     """The operator's ``(vx, vy, wz)`` -> the network's.
@@ -124,13 +135,17 @@ class CommandMap:
     weight ``min(s_j, s_k)`` on ``both``, ``s_j - min`` on ``beside`` j, ``1 - max`` on
     ``alone`` (continuous where a sign flips: the weight of its maps is 0 there). Each
     axis also gets an offset of each other axis's command (``offset[(i, j)](c_j)``): the
-    yaw a strafe turns with, the sideways drift of a straight walk.
+    yaw a strafe turns with, the sideways drift of a straight walk; and once both others
+    move, an offset over the first other axis per the second's sign (``cross[(i, sign
+    c_k)](c_j)``, weight ``min(s_j, s_k)``): the yaw of a diagonal walk, the sideways
+    drift of a walk that turns. A map without ``cross`` (an older JSON) reads as zeros.
     """
 
     alone: tuple[PiecewiseLinear, PiecewiseLinear, PiecewiseLinear]
     beside: Mapping[tuple[int, int, int], PiecewiseLinear]
     both: Mapping[tuple[int, int, int], PiecewiseLinear]
     offset: Mapping[tuple[int, int], PiecewiseLinear]
+    cross: Mapping[tuple[int, int], PiecewiseLinear]
     blend: tuple[float, float, float]
 
     @classmethod
@@ -139,7 +154,8 @@ class CommandMap:
         maps = (_identity(levels[0]), _identity(levels[1]), _identity(levels[2]))
         return cls(maps, {key: maps[key[0]] for key in BESIDE},
                    {key: maps[key[0]] for key in BOTH},
-                   {(i, j): _zero(levels[j]) for i, j in PAIRS}, cfg.blend)
+                   {(i, j): _zero(levels[j]) for i, j in PAIRS},
+                   {(i, sk): _zero(levels[_others(i)[0]]) for i, sk in CROSS}, cfg.blend)
 
     def activity(self, command: np.ndarray) -> np.ndarray:
         """(N, 3) ``s_i``: how far each axis moves, 1 from ``blend_i`` on."""
@@ -161,9 +177,10 @@ class CommandMap:
             beside_k = sum(signed(sk, pos[k]) * ev(self.beside[(i, k, sk)], x) for sk in SIGNS)
             beside_both = sum(signed(sj, pos[j]) * signed(sk, pos[k])
                               * ev(self.both[(i, sj, sk)], x) for sj in SIGNS for sk in SIGNS)
+            cross = sum(signed(sk, pos[k]) * ev(self.cross[(i, sk)], cols[j]) for sk in SIGNS)
             out.append((1 - maximum(s[j], s[k])) * ev(self.alone[i], x)
                        + (s[j] - both) * beside_j + (s[k] - both) * beside_k
-                       + both * beside_both
+                       + both * (beside_both + cross)
                        + ev(self.offset[(i, j)], cols[j]) + ev(self.offset[(i, k)], cols[k]))
         return out
 
@@ -192,6 +209,8 @@ class CommandMap:
                            'both': {_both_name(*key): self.both[key].to_dict() for key in BOTH},
                            'offset': {f'{AXES[i]}<{AXES[j]}': self.offset[(i, j)].to_dict()
                                       for i, j in PAIRS},
+                           'cross': {_cross_name(*key): self.cross[key].to_dict()
+                                     for key in CROSS},
                            'blend': list(self.blend)})
 
     @classmethod
@@ -203,10 +222,15 @@ class CommandMap:
                              'file carries it in the graph, this reader does not')
 
         read = PiecewiseLinear.from_dict
+        offset = {(i, j): read(d['offset'][f'{AXES[i]}<{AXES[j]}']) for i, j in PAIRS}
+        cross = d.get('cross', {})
         return cls(tuple(read(f) for f in d['alone']),  # type: ignore[arg-type]
                    {key: read(d['beside'][_beside_name(*key)]) for key in BESIDE},
                    {key: read(d['both'][_both_name(*key)]) for key in BOTH},
-                   {(i, j): read(d['offset'][f'{AXES[i]}<{AXES[j]}']) for i, j in PAIRS},
+                   offset,
+                   {(i, sk): (read(cross[_cross_name(i, sk)]) if cross else
+                              _zero_like(offset[(i, _others(i)[0])]))
+                    for i, sk in CROSS},
                    tuple(d['blend']))
 
 
@@ -275,7 +299,8 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
         # Every axis of every command that moves it corrects the map that command used
         # on it: alone, beside one other fully moving axis or beside both (the commands in
         # between follow from those); the axes a command leaves at zero correct their
-        # offsets. Axis 3 - i - j is the one that is neither i nor j.
+        # offsets (beside both others: ``cross``, over the rows that sweep the first of them).
+        # Axis 3 - i - j is the one that is neither i nor j.
         s = cmap.activity(commands)
         moving = commands != 0
 
@@ -283,6 +308,16 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
             """``f`` moved by axis ``i``'s errors over ``rows``, at axis ``at``'s command."""
             return _update(f, commands[rows, at], err[rows, i], cfg.step, cfg.limits[i])
         sign = np.sign(commands)
+
+        def crossed(f: PiecewiseLinear, i: int, sk: int) -> PiecewiseLinear:
+            """``f`` (axis ``i``'s offset beside both others, axis ``k`` of sign ``sk``)
+            moved by the rows that sweep axis ``j`` beside ``k``, each error over the
+            weight ``min(s_j, s_k)`` the offset had there."""
+            j, k = _others(i)
+            rows = (~moving[:, i] & moving[:, j] & (sign[:, k] == sk)
+                    & np.isclose(np.abs(commands[:, k]), cfg.moving_with[k]))
+            weight = np.minimum(s[rows, j], s[rows, k])
+            return _update(f, commands[rows, j], err[rows, i] / weight, cfg.step, cfg.limits[i])
         cmap = CommandMap(
             tuple(moved(cmap.alone[i], alone & moving[:, i], i, i)  # type: ignore[arg-type]
                   for i in range(3)),
@@ -294,6 +329,7 @@ def fit(measure: Measure, cfg: CalibrationConfig) -> tuple[CommandMap, list[dict
                                 & np.all(sign[:, list(_others(i))] == (sj, sk), axis=1), i, i)
              for i, sj, sk in BOTH},
             {(i, j): moved(cmap.offset[(i, j)], alone & moving[:, j], i, j) for i, j in PAIRS},
+            {(i, sk): crossed(cmap.cross[(i, sk)], i, sk) for i, sk in CROSS},
             cfg.blend)
     return cmap, history
 

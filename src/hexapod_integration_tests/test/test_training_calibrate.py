@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from training.calibrate import (BESIDE, BOTH, PAIRS, CommandMap, PiecewiseLinear, fit,
+from training.calibrate import (BESIDE, BOTH, CROSS, PAIRS, CommandMap, PiecewiseLinear, fit,
                                 fitting_commands)
 from training.config import CalibrationConfig
 
@@ -29,6 +29,8 @@ def robot(mapped: np.ndarray) -> np.ndarray:
     # a yaw from the strafe and the walk it makes, and a sideways drift walking straight
     out[:, 2] += -0.25 * out[:, 1] + 0.05 * np.abs(out[:, 0])
     out[:, 1] += 0.06 * out[:, 0]
+    # and a yaw of the diagonal walk that neither of its parts has, larger to the left
+    out[:, 2] += 0.025 * np.minimum(s[:, 0], s[:, 1]) * np.where(mapped[:, 1] > 0, 1.0, -0.6)
     return out
 
 
@@ -49,6 +51,12 @@ def test_the_fit_inverts_the_dead_zones_alone_and_beside_a_moving_axis() -> None
     assert np.abs(robot(cmap(commands[translation]))[:, 2]).max() < 0.01
     forward = translation & (commands[:, 0] != 0)
     assert np.abs(robot(cmap(commands[forward]))[:, 1]).max() < 0.005  # no sideways drift
+    diagonal = rng.uniform([0.06, 0.03, 0.0], [0.2, 0.1, 0.0], (20, 3)) * rng.choice(
+        [-1.0, 1.0], (20, 3))  # walking and strafing at once, not fitted on: no turn
+    assert np.abs(robot(cmap(diagonal))[:, 2]).max() < 0.01
+    assert np.abs(robot(CommandMap(cmap.alone, cmap.beside, cmap.both, cmap.offset, {
+        key: PiecewiseLinear(f.knots, tuple(0.0 for _ in f.knots))
+        for key, f in cmap.cross.items()}, cmap.blend)(diagonal))[:, 2]).max() > 0.015
     mirror = robot(cmap(np.array([[0.0, 0.08, 0.0], [0.0, -0.08, 0.0]])))[:, 1]
     assert abs(mirror[0] + mirror[1]) < 0.05 * 0.08  # the asymmetry evened out
 
@@ -71,6 +79,8 @@ def test_torch_twin_and_json_round_trip_match_the_numpy_map() -> None:
         {key: odd(ends[key[0]], rng.uniform(0.8, 1.2)) for key in BOTH},
         {(i, j): pl((-ends[j], rng.uniform(-0.03, 0.03)), (0.0, 0.0),
                     (ends[j], rng.uniform(-0.03, 0.03))) for i, j in PAIRS},
+        {(i, sk): pl((-0.2, rng.uniform(-0.03, 0.03)), (0.0, 0.0), (0.2, rng.uniform(-0.03, 0.03)))
+         for i, sk in CROSS},
         (0.06, 0.03, 0.15))
     commands = rng.uniform([-0.3, -0.15, -0.7], [0.3, 0.15, 0.7], (500, 3))  # past the ends
     commands[:100] *= np.eye(3)[rng.integers(0, 3, 100)]
@@ -94,3 +104,10 @@ def test_a_map_of_an_older_form_is_refused_with_the_reason() -> None:
                 {'alone': [], 'beside': {}, 'both': [], 'offset': {}}):
         with pytest.raises(ValueError, match='older form'):
             CommandMap.from_json(json.dumps({**old, 'blend': [0.06, 0.03, 0.15]}))
+    # a map written before the offsets beside both others existed reads with them at zero
+    cmap = CommandMap.identity(CFG)
+    before = json.loads(cmap.to_json())
+    del before['cross']
+    commands = np.random.default_rng(2).uniform(-0.2, 0.2, (50, 3))
+    np.testing.assert_allclose(CommandMap.from_json(json.dumps(before))(commands),
+                               cmap(commands))
