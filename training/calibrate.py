@@ -11,8 +11,8 @@ the signs of the others), plus a piecewise-linear offset of each other axis's co
 cancel the yaw and the sideways drift under pure translation) and one beside both others
 (the yaw of a diagonal walk, which is not the sum of its forward and sideways parts).
 The map is baked into the exported ONNX in front of the network (:func:`calibrated_onnx`),
-so the file keeps the observation contract (slice 6:9 is the operator's command) and a third party sees
-the calibrated behaviour with nothing to add.
+so the file keeps the observation contract (slice 6:9 is the operator's command) and a
+third party sees the calibrated behaviour with nothing to add.
 
 The fit is a damped fixed-point iteration: hold every fitting command with the current
 map, measure the achieved body velocity (nominal robot and randomised robots, averaged),
