@@ -36,6 +36,9 @@ from training.config import CalibrationConfig
 LOG = logging.getLogger('training.calibrate')
 
 AXES = ('vx', 'vy', 'wz')
+MAP_FORM = 2
+"""The form of :class:`CommandMap` (1: session 21's, 2: with ``cross``): ``make train``
+fits a run's map again when it changes."""
 
 
 @dataclasses.dataclass(frozen=True)

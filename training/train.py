@@ -262,12 +262,13 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     (``training.calibrate``) in ``<run>/calibration/policy.onnx``, or the network itself
     when calibration is off.
 
-    Resumable: a map fitted to the same network file (by hash) with the same settings is
-    kept; any other change fits it again.
+    Resumable: a map fitted to the same network file (by hash) with the same settings and
+    the same form of map (``training.calibrate.MAP_FORM``) is kept; any other change fits
+    it again.
     """
     import hashlib
 
-    from training.calibrate import calibrate_file
+    from training.calibrate import MAP_FORM, calibrate_file
 
     stage = config.stages[-1]
     source = final_network(config, run_dir)
@@ -276,6 +277,7 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     out_dir = run_dir / 'calibration'
     target, record = out_dir / 'policy.onnx', out_dir / 'calibration.json'
     key = {'config': json.loads(json.dumps(dataclasses.asdict(config.calibration))),
+           'map_form': MAP_FORM,
            'source_sha256': hashlib.sha256(source.read_bytes()).hexdigest()}
     if target.exists() and record.exists() and json.loads(record.read_text())['key'] == key:
         LOG.info('calibration: %s already fitted to %s; keeping it', target, source)
