@@ -2,7 +2,10 @@
 
 * inference: the paper's 65 -> 512-256-128 (ELU) -> 18 actor with random weights, built
   with onnx.helper, through ``PolicyRunner.run`` (one thread, I/O binding, clip), and
-  through a plain allocating ``session.run`` for comparison;
+  through a plain allocating ``session.run`` for comparison; and the shipped file
+  (``HEXAPOD_BENCH_MODEL``, default the installed ``models/policy.onnx``) through
+  ``PolicyRunner.run``: with a command map in front of its network (``make train``'s
+  calibration) its figure beside the bare MLP's is the map's cost on the 50 Hz path;
 * observation build: one robot into the preallocated buffer, and a 4096-robot batch;
 * latency: ``policy_node`` and a 50 Hz sensor node in one process over DDS; the node's
   own figure from the arrival of the ``joint_states`` a command used to the publication
@@ -88,7 +91,27 @@ def bench_inference(repeats: int = 5000) -> dict:
     bound = _timed(runner.run, repeats)
     obs = runner.obs.copy()
     plain = _timed(lambda: runner.session.run(['actions'], {'obs': obs}), repeats)
-    return {'runner_us': _percentiles(bound), 'session_run_us': _percentiles(plain)}
+    return {'runner_us': _percentiles(bound), 'session_run_us': _percentiles(plain),
+            'shipped': bench_shipped(repeats)}
+
+
+def bench_shipped(repeats: int) -> dict:
+    """The shipped (or ``HEXAPOD_BENCH_MODEL``) file through ``PolicyRunner.run``."""
+    import onnx
+
+    from hexapod_policy.config import default_model_path
+    from hexapod_rtmg.params import RtmgParams
+
+    path = os.environ.get('HEXAPOD_BENCH_MODEL') or default_model_path()
+    if not os.path.isfile(path):
+        return {'file': path, 'missing': True}
+    meta = {p.key: p.value for p in onnx.load(path).metadata_props}
+    runner = PolicyRunner(path, PolicyContract.build(gait_period=RtmgParams().gait_period))
+    runner.obs[:] = np.random.default_rng(1).standard_normal((1, OBS_DIM))
+    assert runner.run() is InferenceStatus.OK
+    return {'file': path, 'command_map': 'training.command_map' in meta,
+            'graph_nodes': len(onnx.load(path).graph.node),
+            'runner_us': _percentiles(_timed(runner.run, repeats))}
 
 
 def bench_observation(repeats: int = 5000) -> dict:
@@ -325,6 +348,8 @@ def main(out_dir: pathlib.Path) -> dict:
     rows = [
         ('inference, PolicyRunner.run (us)', figures['inference']['runner_us']),
         ('inference, session.run (us)', figures['inference']['session_run_us']),
+        *([('inference, shipped file (us)', figures['inference']['shipped']['runner_us'])]
+          if 'runner_us' in figures['inference']['shipped'] else []),
         ('observation, 1 robot (us)', figures['observation']['single_us']),
         ('observation, 4096 robots (ms)', figures['observation']['batch4096_ms']),
     ]

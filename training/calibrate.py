@@ -51,24 +51,33 @@ class PiecewiseLinear:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return np.interp(x, self.knots, self.values)
 
-    def torch(self, x):
-        """The same map with torch operations an ONNX export keeps (clip, relu, sums)."""
-        import torch
-
-        k, v = self.knots, self.values
-        slopes = [(v[i + 1] - v[i]) / (k[i + 1] - k[i]) for i in range(len(k) - 1)]
-        xc = torch.clamp(x, k[0], k[-1])
-        y = v[0] + slopes[0] * (xc - k[0])
-        for i in range(1, len(k) - 1):
-            y = y + (slopes[i] - slopes[i - 1]) * torch.relu(xc - k[i])
-        return y
-
     def to_dict(self) -> dict:
         return {'knots': list(self.knots), 'values': [round(float(v), 6) for v in self.values]}
 
     @classmethod
     def from_dict(cls, data: dict) -> 'PiecewiseLinear':
         return cls(tuple(data['knots']), tuple(data['values']))
+
+
+def _torch_maps(maps: list[PiecewiseLinear], x):
+    """``maps[m](x[:, m])`` for every ``m`` at once, (N, M): a clip, then the first
+    segment's line plus one ``relu`` per interior knot weighted by its change of slope,
+    batched over the maps (a few graph nodes in an ONNX export, whatever the count of
+    maps and knots)."""
+    import torch
+
+    def tensor(rows) -> 'torch.Tensor':
+        return torch.tensor(rows, dtype=x.dtype)
+    width = max(len(f.knots) for f in maps) - 2
+    slopes = [[(f.values[i + 1] - f.values[i]) / (f.knots[i + 1] - f.knots[i])
+               for i in range(len(f.knots) - 1)] for f in maps]
+    interior = tensor([list(f.knots[1:-1]) + [0.0] * (width - len(f.knots) + 2) for f in maps])
+    bends = tensor([[b - a for a, b in zip(sl, sl[1:])] + [0.0] * (width - len(sl) + 1)
+                    for sl in slopes])
+    first = tensor([f.knots[0] for f in maps])
+    xc = torch.minimum(torch.maximum(x, first), tensor([f.knots[-1] for f in maps]))
+    line = tensor([f.values[0] for f in maps]) + tensor([sl[0] for sl in slopes]) * (xc - first)
+    return line + (torch.relu(xc.unsqueeze(2) - interior) * bends).sum(dim=2)
 
 
 def _signed_knots(levels: tuple[float, ...]) -> tuple[float, ...]:
@@ -123,6 +132,22 @@ def _cross_name(i: int, sk: int) -> str:
     return f'{AXES[i]}<{AXES[j]}|{AXES[k]}{_sign_name(sk)}'
 
 
+def _factors(s: list, pos: list, minimum: Callable, maximum: Callable) -> dict:
+    """The weights' factors by name (``CommandMap.terms``) from the activities ``s`` and
+    ``pos`` (1 where an axis's command is positive): ``+a``/``-a`` the sign selectors of
+    axis ``a``; per axis ``i`` with others ``j, k``: ``min{i}``, ``1-max{i}`` and
+    ``s{j}-min{i}``, ``s{k}-min{i}`` (the activity square's triangle weights)."""
+    factors = {}
+    for a in range(3):
+        factors[f'+{a}'], factors[f'-{a}'] = pos[a], 1 - pos[a]
+    for i in range(3):
+        j, k = _others(i)
+        low, high = minimum(s[j], s[k]), maximum(s[j], s[k])
+        factors[f'min{i}'], factors[f'1-max{i}'] = low, 1 - high
+        factors[f's{j}-min{i}'], factors[f's{k}-min{i}'] = s[j] - low, s[k] - low
+    return factors
+
+
 @dataclasses.dataclass(frozen=True)
 class CommandMap:
     """The operator's ``(vx, vy, wz)`` -> the network's.
@@ -164,46 +189,68 @@ class CommandMap:
         """(N, 3) ``s_i``: how far each axis moves, 1 from ``blend_i`` on."""
         return np.clip(np.abs(command) / np.asarray(self.blend), 0.0, 1.0)
 
-    def _combine(self, cols: list, s: list, pos: list, ev: Callable, minimum: Callable,
-                 maximum: Callable) -> list:
-        """Each axis's mapped command from the columns ``cols``, activities ``s`` and
-        ``pos`` (1 where a column is positive, else 0), in numpy or torch (``ev(map, x)``
-        evaluates a map; ``minimum``/``maximum`` pairwise)."""
+    def __call__(self, command: np.ndarray) -> np.ndarray:
+        """The map in numpy, written out as the class docstring says (the fit's form;
+        ``torch`` evaluates the same sum as ``terms``)."""
+        c = np.atleast_2d(np.asarray(command, dtype=np.float64))
+        s = self.activity(c).T
+        pos = [(c[:, i] > 0).astype(np.float64) for i in range(3)]
+
         def signed(sign: int, p):
             return p if sign > 0 else 1 - p
         out = []
         for i in range(3):
             j, k = _others(i)
-            x = cols[i]
-            both = minimum(s[j], s[k])
-            beside_j = sum(signed(sj, pos[j]) * ev(self.beside[(i, j, sj)], x) for sj in SIGNS)
-            beside_k = sum(signed(sk, pos[k]) * ev(self.beside[(i, k, sk)], x) for sk in SIGNS)
+            x = c[:, i]
+            both = np.minimum(s[j], s[k])
+            beside_j = sum(signed(sj, pos[j]) * self.beside[(i, j, sj)](x) for sj in SIGNS)
+            beside_k = sum(signed(sk, pos[k]) * self.beside[(i, k, sk)](x) for sk in SIGNS)
             beside_both = sum(signed(sj, pos[j]) * signed(sk, pos[k])
-                              * ev(self.both[(i, sj, sk)], x) for sj in SIGNS for sk in SIGNS)
-            cross = sum(signed(sk, pos[k]) * ev(self.cross[(i, sk)], cols[j]) for sk in SIGNS)
-            out.append((1 - maximum(s[j], s[k])) * ev(self.alone[i], x)
+                              * self.both[(i, sj, sk)](x) for sj in SIGNS for sk in SIGNS)
+            cross = sum(signed(sk, pos[k]) * self.cross[(i, sk)](c[:, j]) for sk in SIGNS)
+            out.append((1 - np.maximum(s[j], s[k])) * self.alone[i](x)
                        + (s[j] - both) * beside_j + (s[k] - both) * beside_k
                        + both * (beside_both + cross)
-                       + ev(self.offset[(i, j)], cols[j]) + ev(self.offset[(i, k)], cols[k]))
-        return out
-
-    def __call__(self, command: np.ndarray) -> np.ndarray:
-        c = np.atleast_2d(np.asarray(command, dtype=np.float64))
-        s = self.activity(c)
-        out = self._combine([c[:, i] for i in range(3)], [s[:, i] for i in range(3)],
-                            [(c[:, i] > 0).astype(np.float64) for i in range(3)],
-                            lambda f, x: f(x), np.minimum, np.maximum)
+                       + self.offset[(i, j)](c[:, j]) + self.offset[(i, k)](c[:, k]))
         return np.stack(out, axis=1).reshape(np.shape(command))
 
+    def terms(self) -> list[tuple[int, PiecewiseLinear, int, tuple[str, ...]]]:
+        """The map as a sum of weighted maps: (axis it adds to, map, axis it reads, names
+        of the factors whose product weighs it, see ``_factors``), as in ``_combine``."""
+        def sign(axis: int, s: int) -> str:
+            return f'{_sign_name(s)}{axis}'
+        terms = []
+        for i in range(3):
+            j, k = _others(i)
+            terms.append((i, self.alone[i], i, (f'1-max{i}',)))
+            terms += [(i, self.beside[(i, o, so)], i, (f's{o}-min{i}', sign(o, so)))
+                      for o in (j, k) for so in SIGNS]
+            terms += [(i, self.both[(i, sj, sk)], i, (f'min{i}', sign(j, sj), sign(k, sk)))
+                      for sj in SIGNS for sk in SIGNS]
+            terms += [(i, self.cross[(i, sk)], j, (f'min{i}', sign(k, sk))) for sk in SIGNS]
+            terms += [(i, self.offset[(i, o)], o, ()) for o in (j, k)]
+        return terms
+
     def torch(self, command):
-        """The same map in torch operations (what the ONNX export traces)."""
+        """The same map as ``terms`` in batched torch operations (what the ONNX export
+        traces: ~40 graph nodes; one clip-and-relu chain per map cost ~1300 nodes and
+        ~0.4 ms a step in onnxruntime, ten times the network's inference)."""
         import torch
 
         cols = [command[:, i:i + 1] for i in range(3)]
         s = [torch.clamp(torch.abs(c) / b, 0.0, 1.0) for c, b in zip(cols, self.blend)]
         pos = [(c > 0).to(command.dtype) for c in cols]
-        return torch.cat(self._combine(cols, s, pos, lambda f, x: f.torch(x), torch.minimum,
-                                       torch.maximum), dim=1)
+        factors = _factors(s, pos, torch.minimum, torch.maximum)
+        names = ['', *factors]
+        table = torch.cat([torch.ones_like(cols[0]), *factors.values()], dim=1)
+        terms = self.terms()
+        index = torch.tensor([[names.index(n) for n in (*t[3], '', '', '')[:3]] for t in terms])
+        weight = table[:, index[:, 0]] * table[:, index[:, 1]] * table[:, index[:, 2]]
+        reads = torch.tensor([t[2] for t in terms])
+        values = _torch_maps([t[1] for t in terms], command[:, reads])
+        assign = torch.zeros(len(terms), 3, dtype=command.dtype)
+        assign[torch.arange(len(terms)), torch.tensor([t[0] for t in terms])] = 1.0
+        return (weight * values) @ assign
 
     def to_json(self) -> str:
         return json.dumps({'alone': [f.to_dict() for f in self.alone],
