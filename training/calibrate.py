@@ -132,6 +132,10 @@ def _cross_name(i: int, sk: int) -> str:
     return f'{AXES[i]}<{AXES[j]}|{AXES[k]}{_sign_name(sk)}'
 
 
+Term = tuple[int, PiecewiseLinear, int, tuple[str, ...]]
+"""(axis it adds to, map, axis it reads, factor names): one of ``CommandMap.terms``."""
+
+
 def _factors(s: list, pos: list, minimum: Callable, maximum: Callable) -> dict:
     """The weights' factors by name (``CommandMap.terms``) from the activities ``s`` and
     ``pos`` (1 where an axis's command is positive): ``+a``/``-a`` the sign selectors of
@@ -214,12 +218,12 @@ class CommandMap:
                        + self.offset[(i, j)](c[:, j]) + self.offset[(i, k)](c[:, k]))
         return np.stack(out, axis=1).reshape(np.shape(command))
 
-    def terms(self) -> list[tuple[int, PiecewiseLinear, int, tuple[str, ...]]]:
+    def terms(self) -> list[Term]:
         """The map as a sum of weighted maps: (axis it adds to, map, axis it reads, names
         of the factors whose product weighs it, see ``_factors``), as in ``_combine``."""
         def sign(axis: int, s: int) -> str:
             return f'{_sign_name(s)}{axis}'
-        terms = []
+        terms: list[Term] = []
         for i in range(3):
             j, k = _others(i)
             terms.append((i, self.alone[i], i, (f'1-max{i}',)))
