@@ -483,7 +483,13 @@ def default_config(smoke: bool = False) -> TrainConfig:
         stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5)
     # Policy v6f: the command map of training.calibrate in front of the last stage's
     # network (every v6 policy walks small commands with a steady shortfall).
-    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5))
+    # v7o: eight fitting robots instead of four and a fifth iteration (the sweep's
+    # randomised mean over 10 robots missed the straight line and the mirror where the fit's
+    # four-robot mean had not), and a lateral knot at 0.035 m/s (the soup of v7m and v7n
+    # strafed 0.04 m/s at 0.0337 left, 0.0361 right: a dead zone between 0.025 and 0.05).
+    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5), robots=8,
+                                    iterations=5,
+                                    vy_levels=(0.025, 0.035, 0.05, 0.07, 0.09, 0.1))
     if smoke:
         calibration = dataclasses.replace(calibration, vx_levels=(0.1,), vy_levels=(0.05,),
                                           wz_levels=(0.3,), iterations=1, robots=1,
