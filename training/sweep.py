@@ -205,10 +205,73 @@ def plot(report: dict, path: pathlib.Path, title: str = '') -> None:
     plt.close(fig)
 
 
+def _mean_achieved(summary: dict) -> dict[tuple[float, ...], np.ndarray]:
+    """Command -> achieved velocity, the mean over the robots that held it."""
+    held: dict[tuple[float, ...], list] = {}
+    for row in summary['rows']:
+        held.setdefault(tuple(row['command']), []).append(row['achieved'])
+    return {c: np.mean(a, axis=0) for c, a in held.items()}
+
+
+def table(report: dict) -> str:
+    """The sweep as the README's markdown table: per grid command the achieved velocity
+    on the nominal robot and the mean over the randomised ones, then the headline
+    figures (``python -m training.sweep tracking.json`` prints it for any sweep file)."""
+    conditions = ('nominal', 'randomized')
+    means = [_mean_achieved(report[c]) for c in conditions]
+    names = {(0, 1): 'forward', (0, -1): 'backward', (1, 1): 'left', (1, -1): 'right',
+             (2, 1): 'turn left', (2, -1): 'turn right'}
+    units = ('m/s', 'm/s', 'rad/s')
+    lines = ['| | nominal robot, no noise | mean of 10 randomised robots |', '| --- | --- | --- |']
+    for (axis, sign), name in names.items():
+        levels = SINGLE_AXIS_LEVELS[axis]
+        commands = [tuple(float(v) for v in np.eye(3)[axis] * sign * lv) for lv in levels]
+        cells = [' / '.join(f'{mean[c][axis]:.3f}' for c in commands) for mean in means]
+        head = ' / '.join(f'{sign * lv:g}' for lv in levels)
+        lines.append(f'| {name} {head} {units[axis]} | {cells[0]} | {cells[1]} |')
+    for command in COMBINED:
+        cells = [' / '.join(f'{v:.3f}' for v in mean[tuple(float(c) for c in command)])
+                 for mean in means]
+        lines.append(f'| combined ({", ".join(f"{c:g}" for c in command)}) | {cells[0]} | '
+                     f'{cells[1]} |')
+    figures = (('grid points within tolerance', lambda r: f"{r['points_within_mean']} of "
+                f"{r['points']}"),
+               ('largest yaw rate under a pure translation',
+                lambda r: f"{r['yaw_drift_max']:.4f} rad/s"),
+               ('worst mirror pair (left/right, +/- yaw)',
+                lambda r: f"{100 * r['mirror_worst']:.1f} %"),
+               ('falls, stalls', lambda r: f"{r['falls']}, {r['stalls']}"))
+    for name, figure in figures:
+        lines.append(f'| {name} | ' + ' | '.join(figure(report[c]) for c in conditions) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
 def write(report: dict, out_dir: pathlib.Path, title: str = '') -> pathlib.Path:
-    """``tracking.json`` and ``tracking.png`` in ``out_dir``."""
+    """``tracking.json``, ``tracking.png`` and ``tracking.md`` (``table``) in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / 'tracking.json'
     path.write_text(json.dumps(report, indent=2) + '\n')
     plot(report, out_dir / 'tracking.png', title)
+    (out_dir / 'tracking.md').write_text(table(report))
     return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog='python -m training.sweep',
+                                     description='print a sweep file as a markdown table')
+    parser.add_argument('tracking', type=pathlib.Path, help='a tracking.json of make eval')
+    args = parser.parse_args(argv)
+    try:
+        report = json.loads(args.tracking.read_text())
+        sys.stdout.write(table(report))
+    except (OSError, ValueError, KeyError) as exc:
+        LOG.error('%s: not a sweep file (%s)', args.tracking, exc)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

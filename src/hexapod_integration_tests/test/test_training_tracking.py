@@ -12,7 +12,7 @@ from training.config import (CommandConfig, EnvConfig, RandomizationConfig, Rewa
                              default_config)
 from training.env import HexapodBatchEnv
 from training.rewards import RewardState, ang_vel_tracking_fine, lin_vel_tracking_fine
-from training.sweep import criteria, grid, summarise
+from training.sweep import criteria, grid, summarise, table
 from training.symmetry import PRIVILEGED_DIM
 from training.tracking import TrackingResult, hold_commands
 
@@ -98,6 +98,16 @@ def test_the_sweep_criteria_pass_perfect_tracking_and_name_each_failure() -> Non
     lopsided[commands[:, 1] > 0, 1] *= 0.8  # strafes left 20 % slower than right
     verdict = criteria(dict(good, nominal=summarise(_perfect(commands, achieved=lopsided))))
     assert not verdict['nominal_mirror'] and verdict['nominal_straight_lines']
+    # the README's table of a sweep file: each grid command's achieved velocity
+    slow_left = summarise(_perfect(commands, achieved=lopsided))
+    lines = table(dict(good, nominal=slow_left)).splitlines()
+    assert '| left 0.04 / 0.06 / 0.08 / 0.1 m/s | 0.032 / 0.048 / 0.064 / 0.080 | ' \
+        '0.040 / 0.060 / 0.080 / 0.100 |' in lines
+    assert '| combined (0.1, -0.05, -0.2) | 0.100 / -0.050 / -0.200 | ' \
+        '0.100 / -0.050 / -0.200 |' in lines
+    assert slow_left['points_within_mean'] == 31  # 0.06-0.1 m/s left fall short
+    assert '| grid points within tolerance | 31 of 34 | 34 of 34 |' in lines
+    assert '| worst mirror pair (left/right, +/- yaw) | 20.0 % | 0.0 % |' in lines
 
 
 def test_fine_kernels_tell_a_small_shortfall_from_perfect_tracking() -> None:
