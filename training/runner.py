@@ -178,7 +178,7 @@ class StageRunner:
             eta = (time.perf_counter() - t_start) / done_iters * remaining
             if self.iteration % progress_every == 0 or self.iteration == p.max_iterations:
                 LOG.info('%s it %d/%d | return %.3f | episode %.1f s | %.0f steps/s | '
-                         'decap %.3f | ETA %s', self.stage.name, self.iteration, p.max_iterations,
+                         'decap %.3f | ETA %s', self.dir.name, self.iteration, p.max_iterations,
                          row['mean_return'], row['mean_episode_s'], row['steps_per_s'],
                          self.env.decay, _format_eta(eta))
             if self.iteration % p.save_interval == 0:
@@ -207,7 +207,7 @@ class StageRunner:
                                hold_s=EVAL_HOLD_S, base=self.stage.env, seed=7)
         summary = held_out_summary(result)
         LOG.info('%s it %d held-out tracking: vx %.2f vy %.2f wz %.2f of the command, '
-                 'yaw drift %.3f rad/s, %.0f%% within tolerance (%.1f s)', self.stage.name,
+                 'yaw drift %.3f rad/s, %.0f%% within tolerance (%.1f s)', self.dir.name,
                  self.iteration, summary['eval/tracking_ratio_vx'],
                  summary['eval/tracking_ratio_vy'], summary['eval/tracking_ratio_wz'],
                  summary['eval/yaw_drift'], 100 * summary['eval/within_tolerance'],
