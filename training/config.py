@@ -463,11 +463,11 @@ def default_config(smoke: bool = False) -> TrainConfig:
             stage2_env.commands, single_axis_prob=0.6, small_command_prob=0.35,
             vy_range=(-0.14, 0.14), climb_course_prob=1.0),
         terrain=dataclasses.replace(stage2_env.terrain, initial_level_max=3,
-                                    stair_share=0.75, descent_share=0.0),
-        randomization=dataclasses.replace(stage2_env.randomization, push_velocity=0.6))
-    # v7o: v7m with pushes of up to 0.6 m/s instead of 0.2 (the soup of v7m and v7n
-    # survived 8 of 10 lateral 4 m/s pushes, v5 9 of 10 and 19 of 20: stage 3 loses some of
-    # stage 2's recovery, v6b's 10 of 10).
+                                    stair_share=0.75, descent_share=0.0))
+    # v7o: v7m with pushes of up to 0.6 m/s instead of 0.2, stopped after its first seed:
+    # that network survived 15 of 20 lateral 4 m/s pushes where v7m's survived 18 (and the
+    # soup of v7m and v7n 19, as v5). v7p: v7m's config again, its soup with v7n's seed
+    # (``soup_seeds``) and the v7o calibration below.
     # (v7c: 600 updates instead of 300, v6z continued: see training/README.md.)
     stage3_ppo = dataclasses.replace(stage2_ppo, learning_rate=5e-5, max_iterations=300)
     if smoke:
