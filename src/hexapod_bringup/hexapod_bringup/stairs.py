@@ -201,13 +201,14 @@ def run_course(h: Harness, course: str, seeds: int) -> tuple[dict, dict]:
     return results, traces
 
 
-def run_pushes(h: Harness, seeds: int) -> dict:
+def run_pushes(h: Harness, seeds: int,
+               impulses: tuple[float, ...] = PUSH_IMPULSES) -> dict:
     """Survival rate per lateral impulse and controller, walking at 0.1 m/s on flat."""
     profile = (Segment('walk', PUSH_AT_S + PUSH_WATCH_S, vx=0.1),)
     out: dict = {}
     for controller in h.controllers:
         rows = []
-        for impulse in PUSH_IMPULSES:
+        for impulse in impulses:
             survived = []
             for seed in range(seeds):
                 def kick(node, dv=impulse, s=seed):
@@ -274,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seeds', type=int, default=10, help='runs per controller and course')
     parser.add_argument('--push-seeds', type=int, default=4,
                         help='runs per impulse and controller (0 skips push recovery)')
+    parser.add_argument('--push-impulses', type=float, nargs='+', default=list(PUSH_IMPULSES),
+                        metavar='M_S', help='lateral velocity kicks of push recovery (m/s, > 0; '
+                        'default %(default)s)')
     parser.add_argument('--courses', nargs='+', default=list(COURSE_SPEED),
                         choices=list(COURSE_SPEED))
     parser.add_argument('--controllers', nargs='+', default=['baseline', 'policy'],
@@ -302,6 +306,9 @@ def main(args: list[str] | None = None) -> int:
     if opts.hil and opts.controllers != ['policy']:
         parser.error('--hil runs the torque policy only (hil_sim does not model the servos\' '
                      'position loop the baseline needs): add --controllers policy')
+    if not all(math.isfinite(v) and v > 0 for v in opts.push_impulses):
+        parser.error(f'--push-impulses: every impulse must be a positive number of m/s, got '
+                     f'{opts.push_impulses}')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     opts.out.mkdir(parents=True, exist_ok=True)
     model = None
@@ -335,7 +342,7 @@ def main(args: list[str] | None = None) -> int:
             entry['reduction_pct'] = reduction_pct(results['policy'], results['baseline'])
         report['courses'][course] = entry
     if opts.push_seeds > 0:
-        report['push_recovery'] = run_pushes(h, opts.push_seeds)
+        report['push_recovery'] = run_pushes(h, opts.push_seeds, tuple(opts.push_impulses))
     report['wall_time_s'] = round(time.monotonic() - wall0, 1)
     (opts.out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
     plot_figures(opts.out, {c: report['courses'][c] for c in opts.courses}, traces)

@@ -84,3 +84,14 @@ def test_realtime_settings_replace_every_nodes_and_bad_ones_are_refused(tmp_path
                .graph('policy').nodes), "the graph file's own settings by default"
     assert stairs_main(['--hil', '--controllers', 'policy', '--realtime', 'priority=x',
                         '--out', str(tmp_path / 'out')]) == 2
+
+
+@pytest.mark.parametrize('impulses', [['0'], ['2', '-1'], ['nan']])
+def test_push_impulses_that_are_not_positive_are_refused_before_anything_runs(
+        impulses, tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as stop:
+        stairs_main(['--seeds', '0', '--push-impulses', *impulses,
+                     '--out', str(tmp_path / 'out')])
+    assert stop.value.code == 2
+    assert '--push-impulses' in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
