@@ -6,7 +6,8 @@ stair ascent: the seed, not the config, decides what one run measures. Fine-tune
 parent stay in one basin, so their mean is a policy too, and it measures the config
 rather than one seed's luck. The files must hold the same graph (every initializer the
 same name, shape and type); the result keeps the first file's graph and contract
-metadata, with ``training.seed`` listing the seeds and ``training.soup`` the sources.
+metadata, with ``training.seed`` listing the seeds and ``training.soup`` the sources
+(relative to the soup's folder, so the file names no machine's paths).
 
 ``python -m training.soup A.onnx B.onnx [...] --out SOUP.onnx``; calibrate the result with
 ``python -m training.calibrate SOUP.onnx --out DIR`` as ``make train`` does a network.
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import pathlib
 import sys
 from typing import Sequence
@@ -71,7 +73,8 @@ def soup_files(paths: Sequence[pathlib.Path], out: pathlib.Path) -> pathlib.Path
     models = [onnx.load(str(p)) for p in paths]
     soup = average(models)
     seeds = '+'.join(_metadata(m).get('training.seed', '?') for m in models)
-    stamped = {'training.seed': seeds, 'training.soup': ' '.join(str(p) for p in paths)}
+    sources = ' '.join(os.path.relpath(p, out.parent) for p in paths)
+    stamped = {'training.seed': seeds, 'training.soup': sources}
     kept = [p for p in soup.metadata_props if p.key not in stamped]
     del soup.metadata_props[:]
     soup.metadata_props.extend(kept)

@@ -41,7 +41,7 @@ def test_the_soup_acts_as_the_mean_of_its_policies(tmp_path: pathlib.Path) -> No
     np.testing.assert_allclose(got, x @ np.mean(weights, axis=0), rtol=1e-5)
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert meta['training.seed'] == '1+2+3' and meta['hexapod.obs_layout_version'] == '1'
-    assert meta['training.soup'].count('.onnx') == 3
+    assert meta['training.soup'] == '../p0.onnx ../p1.onnx ../p2.onnx'  # no machine's paths
 
 
 def test_policies_of_different_networks_are_refused(tmp_path: pathlib.Path) -> None:
