@@ -245,6 +245,18 @@ class HexapodBatchEnv:
         self._dr['body_ipos'][idx, torso, :2] = ipos[:2] + u(*r.com_shift, (k, 2))
         self.batch.set_const(idx)
 
+    def share_physics(self, robots: int) -> None:
+        """Give robot ``i`` the randomised physics of robot ``i % robots``: rows that hold
+        ``robots`` consecutive robots per command then hold the same robots for every
+        command (an evaluation's left and right strafe on the same ten robots, not on ten
+        each: their difference is the policy's, not the draw's). Lasts until a reset."""
+        source = np.arange(self.num) % robots
+        self.strength[:] = self.strength[source]
+        self._gear[:] = self._gear[source]
+        for field in self._dr.values():
+            field[:] = field[source]
+        self.batch.set_const(np.arange(self.num))
+
     def _restore_nominal(self, idx: np.ndarray) -> None:
         """Give robots ``idx`` the model's own physics (no randomisation)."""
         self.strength[idx] = 1.0

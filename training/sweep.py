@@ -1,7 +1,10 @@
 """The command-tracking sweep of ``make eval``: a grid of constant commands, judged as issue 10.
 
 Conditions: the nominal robot without observation noise on flat ground, ten randomised
-robots per command (the training randomisation ranges, with noise) on flat ground, and
+robots (the training randomisation ranges, with noise) on flat ground, the same ten for
+every command (from session 22; before, each command drew ten robots of its own, and the
+draw's spread, 0.015-0.025 rad/s of yaw between robots, swamped a 0.01 rad/s straight line
+and a 5 % mirror on their means), and
 forward / backward / lateral walks on 4-6 cm bumps (five terrains). Every command is
 held for 10 s; achieved = body velocity averaged over whole gait cycles from 2 s on.
 
@@ -156,7 +159,8 @@ def run_sweep(policy: PolicyFn, *, robots: int = 10, hold_s: float = 10.0,
     LOG.info('%d randomised robots per command', robots)
     report['randomized'] = summarise(hold_commands(
         policy, np.repeat(commands, robots, axis=0), hold_s=hold_s, randomized=True,
-        noise=True, seed=seed + 1, base=base), robots=robots)
+        noise=True, seed=seed + 1, base=base, same_robots=robots), robots=robots)
+    report['randomized']['same_robots'] = True
     heights = ROUGH_HEIGHTS[::2][:2] if quick else ROUGH_HEIGHTS
     rough = [hold_commands(policy, np.array(ROUGH_COMMANDS), hold_s=hold_s, terrain='rough',
                            rough_height=h, terrain_seed=k, seed=seed + 2 + k, base=base)

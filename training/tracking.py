@@ -86,12 +86,17 @@ def hold_commands(policy: PolicyFn, commands: np.ndarray, *, hold_s: float = 10.
                   settle_s: float = 2.0, terrain: str = 'flat', rough_height: float = 0.05,
                   terrain_seed: int = 0, randomized: bool = False, noise: bool = False,
                   seed: int = 0, stall_fraction: float = 0.2, stall_s: float = 2.0,
-                  base: EnvConfig | None = None) -> TrackingResult:
-    """Hold ``commands`` (M, 3), one robot each, for ``hold_s``; measure the tracking."""
+                  base: EnvConfig | None = None, same_robots: int = 0) -> TrackingResult:
+    """Hold ``commands`` (M, 3), one robot each, for ``hold_s``; measure the tracking.
+    With ``randomized`` and ``same_robots`` = R the rows are R robots per command (R
+    consecutive rows) and every command is held by the same R robots
+    (``HexapodBatchEnv.share_physics``); with 0 each row draws a robot of its own."""
     commands = np.asarray(commands, dtype=np.float64).reshape(-1, 3)
     cfg = eval_config(len(commands), hold_s, terrain=terrain, rough_height=rough_height,
                       terrain_seed=terrain_seed, randomized=randomized, noise=noise, base=base)
     env = HexapodBatchEnv(cfg, RewardConfig(weights={}), seed=seed)
+    if randomized and same_robots:
+        env.share_physics(same_robots)
     env.episode_steps[:] = 0
     env.command[:] = commands
     env.cmd_steps[:] = 0

@@ -187,3 +187,22 @@ def test_reach_holds_both_signs_and_tells_a_walker_from_a_stander(tmp_path) -> N
                  '--out', str(out)]) == 0
     report = json.loads(out.read_text())
     assert report['axis'] == 'wz' and [r['command'] for r in report['rows']] == [0.3, -0.3]
+
+
+def test_an_evaluation_can_hold_every_command_with_the_same_randomised_robots() -> None:
+    from training.config import RewardConfig
+    from training.env import HexapodBatchEnv
+    from training.tracking import eval_config
+
+    env = HexapodBatchEnv(eval_config(6, 2.0, randomized=True), RewardConfig(weights={}), seed=4)
+    foot = env.ids.foot_geom[0]
+
+    def physics() -> np.ndarray:
+        return np.concatenate([env.strength, env._dr['geom_friction'][:, foot, :1],
+                               env._dr['body_mass'][:, env.ids.torso_body, None]], axis=1)
+    drawn = physics()
+    assert not np.allclose(drawn[:3], drawn[3:])  # six robots of their own
+    env.share_physics(3)
+    shared = physics()
+    np.testing.assert_array_equal(shared[3:], drawn[:3])  # two commands, the same three robots
+    np.testing.assert_array_equal(shared[:3], drawn[:3])
