@@ -410,9 +410,19 @@ def simulated_measure(policy, cfg: CalibrationConfig) -> Measure:
         nominal = hold_commands(act, commands, hold_s=cfg.hold_s, seed=cfg.seed).achieved
         rand = hold_commands(act, np.repeat(commands, cfg.robots, axis=0), hold_s=cfg.hold_s,
                              randomized=True, noise=True, seed=cfg.seed + 1).achieved
-        rand_mean = rand.reshape(len(commands), cfg.robots, 3).mean(axis=1)
-        return 0.5 * (nominal + rand_mean)
+        return blend_robots(nominal, rand, cfg)
     return measure
+
+
+def blend_robots(nominal: np.ndarray, randomized: np.ndarray,
+                 cfg: CalibrationConfig) -> np.ndarray:
+    """(M, 3) what the fit calls achieved: ``nominal`` (M, 3) and the mean of
+    ``randomized`` (M x robots, 3, consecutive per command) weighed by
+    ``cfg.nominal_weight``."""
+    mean = randomized.reshape(len(nominal), cfg.robots, 3).mean(axis=1)
+    if cfg.nominal_weight == 0.5:  # the form every earlier fit used, bit for bit
+        return 0.5 * (nominal + mean)
+    return cfg.nominal_weight * nominal + (1.0 - cfg.nominal_weight) * mean
 
 
 def _map_module(cmap: CommandMap):
@@ -530,11 +540,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', type=pathlib.Path, required=True)
     pipeline = default_config().calibration  # the map make train fits, limits and all
     parser.add_argument('--iterations', type=int, default=pipeline.iterations)
+    parser.add_argument('--robots', type=int, default=pipeline.robots)
+    parser.add_argument('--nominal-weight', type=float, default=pipeline.nominal_weight)
     parser.add_argument('--no-sweep', action='store_true')
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(asctime)s %(name)s: %(message)s',
                         datefmt='%H:%M:%S')
-    cfg = dataclasses.replace(pipeline, iterations=args.iterations)
+    try:
+        cfg = dataclasses.replace(pipeline, iterations=args.iterations, robots=args.robots,
+                                  nominal_weight=args.nominal_weight)
+    except ValueError as exc:
+        parser.error(str(exc))
     target = args.out / 'policy.onnx'
     record = calibrate_file(args.model, target, cfg, contract_for(EnvConfig()))
     (args.out / 'calibration.json').write_text(json.dumps(

@@ -359,6 +359,15 @@ class CalibrationConfig:
     ``training.calibrate.fitted_range``)."""
     seed: int = 7
     """Seed of the fitting robots (the sweep uses 2026)."""
+    nominal_weight: float = 0.5
+    """Share of the nominal robot in the achieved velocity the map is fitted to; the rest is
+    the randomised robots' mean (the sweep judges both: the nominal robot walks 2-8 %
+    faster forward on combined commands than the randomised population)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.nominal_weight <= 1.0:
+            raise ValueError(f'CalibrationConfig.nominal_weight must be within [0, 1], got '
+                             f'{self.nominal_weight}')
 
 
 @dataclasses.dataclass(frozen=True)

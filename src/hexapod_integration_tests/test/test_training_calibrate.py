@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from training.calibrate import (BESIDE, BOTH, CROSS, PAIRS, CommandMap, PiecewiseLinear, fit,
-                                fitting_commands)
+from training.calibrate import (BESIDE, BOTH, CROSS, PAIRS, CommandMap, PiecewiseLinear,
+                                blend_robots, fit, fitting_commands)
 from training.config import CalibrationConfig
 
 CFG = CalibrationConfig()
@@ -111,3 +111,17 @@ def test_a_map_of_an_older_form_is_refused_with_the_reason() -> None:
     commands = np.random.default_rng(2).uniform(-0.2, 0.2, (50, 3))
     np.testing.assert_allclose(CommandMap.from_json(json.dumps(before))(commands),
                                cmap(commands))
+
+
+def test_the_fit_weighs_the_nominal_robot_against_the_randomised_mean() -> None:
+    nominal = np.array([[0.10, 0.0, 0.0], [0.0, 0.05, 0.0]])
+    randomized = np.array([[0.08, 0, 0], [0.10, 0, 0], [0, 0.03, 0], [0, 0.05, 0]], float)
+    two = dataclasses.replace(CFG, robots=2)
+    np.testing.assert_allclose(blend_robots(nominal, randomized, two),
+                               [[0.095, 0, 0], [0, 0.045, 0]])
+    np.testing.assert_allclose(
+        blend_robots(nominal, randomized, dataclasses.replace(two, nominal_weight=0.25)),
+        [[0.0925, 0, 0], [0, 0.0425, 0]])
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match='nominal_weight'):
+            dataclasses.replace(CFG, nominal_weight=bad)
