@@ -288,6 +288,18 @@ def calibrate(config: TrainConfig, run_dir: pathlib.Path) -> pathlib.Path:
     return target
 
 
+def install_curves(run_dir: pathlib.Path) -> list[pathlib.Path]:
+    """The run's reward curves (``reward_<stage>.png``) beside the shipped policy, in place
+    of the previous policy's."""
+    for old in SHIP_DIR.glob('reward_*.png'):
+        old.unlink()
+    installed = []
+    for curve in sorted(run_dir.glob('reward_*.png')):
+        installed.append(SHIP_DIR / curve.name)
+        shutil.copyfile(curve, installed[-1])
+    return installed
+
+
 def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: str,
          episodes: int, revision: str) -> pathlib.Path:
     """Evaluate the final policy (the last stage's, calibrated) and install it with its
@@ -309,6 +321,7 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
     SHIP_DIR.mkdir(parents=True, exist_ok=True)
     target = SHIP_DIR / 'policy.onnx'
     shutil.copyfile(final, target)
+    install_curves(run_dir)
     sidecar = {
         'command': command, 'seed': config.seed, 'soup_seeds': list(config.soup_seeds),
         'revision': revision,

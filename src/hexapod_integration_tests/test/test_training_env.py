@@ -414,3 +414,21 @@ def test_an_action_latency_holds_the_previous_torque_for_its_physics_steps() -> 
     # From the second period on the delayed robot is driven too.
     assert np.abs(joints_after(period, 1.0, steps=2) - joints_after(0.0, 0.0, steps=2)
                   ).max() > 1e-4
+
+
+def test_shipping_puts_the_runs_reward_curves_beside_the_policy(tmp_path, monkeypatch) -> None:
+    pytest.importorskip('torch')  # training.train exports with torch
+    import training.train as train
+
+    ship_dir, run_dir = tmp_path / 'models', tmp_path / 'run'
+    ship_dir.mkdir()
+    run_dir.mkdir()
+    (ship_dir / 'reward_stage2.png').write_bytes(b'the previous policy')
+    (ship_dir / 'policy.onnx').write_bytes(b'kept')
+    for name in ('stage1', 'stage3', 'stage3_seed2'):
+        (run_dir / f'reward_{name}.png').write_bytes(name.encode())
+    monkeypatch.setattr(train, 'SHIP_DIR', ship_dir)
+    train.install_curves(run_dir)
+    assert sorted(p.name for p in ship_dir.iterdir()) == [
+        'policy.onnx', 'reward_stage1.png', 'reward_stage3.png', 'reward_stage3_seed2.png']
+    assert (ship_dir / 'reward_stage3.png').read_bytes() == b'stage3'
