@@ -496,10 +496,11 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # randomised mean over 10 robots missed the straight line and the mirror where the fit's
     # four-robot mean had not), and a lateral knot at 0.035 m/s (the soup of v7m and v7n
     # strafed 0.04 m/s at 0.0337 left, 0.0361 right: a dead zone between 0.025 and 0.05).
-    # v7q: twelve fitting robots weighing 0.65 against the nominal robot's 0.35 (v7p met
-    # every nominal target with margin and missed the randomised mean by a little).
-    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5), robots=12,
-                                    iterations=5, nominal_weight=0.35,
+    # (v7q: twelve fitting robots weighing 0.65 against the nominal robot's 0.35 moved the
+    # nominal robot's yaw drift past the target, 0.0095 -> 0.0128, for 0.0152 -> 0.0128 on
+    # the randomised mean: training/README.md.)
+    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5), robots=8,
+                                    iterations=5,
                                     vy_levels=(0.025, 0.035, 0.05, 0.07, 0.09, 0.1))
     if smoke:
         calibration = dataclasses.replace(calibration, vx_levels=(0.1,), vy_levels=(0.05,),
