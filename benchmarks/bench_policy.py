@@ -105,12 +105,13 @@ def bench_shipped(repeats: int) -> dict:
     path = os.environ.get('HEXAPOD_BENCH_MODEL') or default_model_path()
     if not os.path.isfile(path):
         return {'file': path, 'missing': True}
-    meta = {p.key: p.value for p in onnx.load(path).metadata_props}
+    model = onnx.load(path)
+    meta = {p.key: p.value for p in model.metadata_props}
     runner = PolicyRunner(path, PolicyContract.build(gait_period=RtmgParams().gait_period))
     runner.obs[:] = np.random.default_rng(1).standard_normal((1, OBS_DIM))
     assert runner.run() is InferenceStatus.OK
     return {'file': path, 'command_map': 'training.command_map' in meta,
-            'graph_nodes': len(onnx.load(path).graph.node),
+            'graph_nodes': len(model.graph.node),
             'runner_us': _percentiles(_timed(runner.run, repeats))}
 
 

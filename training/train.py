@@ -314,7 +314,7 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
             reexport(config, run_dir, revision, seed)
             reexported = True
     final = calibrate(config, run_dir)
-    network = final_network(config, run_dir)
+    calibrated = final.parent == run_dir / 'calibration'
     evaluation = {t: {k: v for k, v in evaluate(final, t, episodes).items()
                       if k != 'per_episode'} for t in ('flat', 'rough')}
     evaluation['sweep'] = sweep_headline(final)
@@ -329,7 +329,7 @@ def ship(config: TrainConfig, run_dir: pathlib.Path, summaries: dict, command: s
         'training_wall_s': {k: v.get('wall_s') for k, v in summaries.items()},
         'stages': summaries, 'evaluation': evaluation, 'reexported': reexported,
         'calibration': (json.loads((final.parent / 'calibration.json').read_text())
-                        if final != network else None),
+                        if calibrated else None),
         'config': dataclasses.asdict(config),
     }
     (SHIP_DIR / 'policy.json').write_text(json.dumps(sidecar, indent=2, default=str) + '\n')
