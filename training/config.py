@@ -228,9 +228,13 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: -4.0 again, with the course's command practised on the climbing tiles: as calm as the
 #: baseline at 0.137 m/s. v7i: -10.0. v7l: -14.0, with v7k's course practice: one stall in
 #: ten ascents and a yaw drift of 0.054; back to -10.0.)
+#: Policy v7r: ``yaw_drift`` 1.5, the gait-averaged yaw-rate error: v7p's randomised robots
+#: walked straight commands turning by 0.015-0.03 rad/s each (the nominal robot 0.01), a
+#: drift its instantaneous kernels score 0.9 and more.
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
-    'foot_landing': 0.0, 'climb_angular_velocity': -10.0, 'climb_lin_vel_tracking': 0.0}
+    'foot_landing': 0.0, 'climb_angular_velocity': -10.0, 'climb_lin_vel_tracking': 0.0,
+    'yaw_drift': 1.5}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,6 +253,12 @@ class RewardConfig:
     0.20, where the wide kernel scores both above 0.8."""
     ang_vel_fine_sigma: float = 0.005
     """Width of ``ang_vel_tracking_fine`` (rad^2/s^2): 0.03 rad/s scores 0.84, 0.1 rad/s 0.14."""
+    yaw_drift_sigma: float = 0.0004
+    """Width of ``yaw_drift`` (rad^2/s^2): a gait-averaged yaw-rate error of 0.01 rad/s
+    scores 0.78, 0.02 rad/s 0.37."""
+    yaw_drift_tau: float = 1.0
+    """Time constant (s) of the low-pass filter ``yaw_drift`` reads: about two tripod gait
+    cycles, so the gait's own yaw swing averages out and a drift does not."""
     orientation_sigma: float = 0.1
     """``exp(-|(roll, pitch) - imit|^2 / sigma)`` (rad^2)."""
     height_sigma: float = 0.025

@@ -113,6 +113,8 @@ class HexapodBatchEnv:
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self.command = np.zeros((n, 3))
         self.cmd_steps = np.zeros(n, dtype=np.int64)
+        #: w_z - w_cmd low-pass filtered (``RewardState.yaw_error_filtered``), 0 at each command
+        self.yaw_error_lp = np.zeros(n)
         self.action = np.zeros((n, NUM_JOINTS))
         self.last_action = np.zeros((n, NUM_JOINTS))
         self.last_last_action = np.zeros((n, NUM_JOINTS))
@@ -217,6 +219,7 @@ class HexapodBatchEnv:
                                     self.rng.uniform(*c.climb_course_wz, m)], axis=1)
         self.command[idx] = cmd
         self.cmd_steps[idx] = 0
+        self.yaw_error_lp[idx] = 0.0
 
     def _randomize(self, idx: np.ndarray) -> None:
         r = self.cfg.randomization
@@ -413,6 +416,8 @@ class HexapodBatchEnv:
         qacc = (qd - self.last_qvel) / self.dt
         self.last_qvel[:] = qd
         self.walked_cmd += np.linalg.norm(self.command[:, :2], axis=1) * self.dt
+        alpha = min(1.0, self.dt / self.reward_cfg.yaw_drift_tau)
+        self.yaw_error_lp += alpha * (ang_body[:, 2] - self.command[:, 2] - self.yaw_error_lp)
         state = RewardState(
             lin_vel=lin_body, ang_vel=ang_body, gravity=gravity, height=height,
             command=self.command, foot_pos=foot_body, foot_vel_world=foot_vel,
@@ -423,7 +428,8 @@ class HexapodBatchEnv:
             ref_height=ref.base_height, ref_gravity=ref.base_gravity,
             ground_rise=self._ground_rise(pos, lin_world[:, :2], under),
             command_rise=self._ground_rise(pos, heading_to_world(quat, self.command[:, :2]),
-                                           under))
+                                           under),
+            yaw_error_filtered=self.yaw_error_lp)
         total, terms = compute_rewards(state, self.reward_cfg, self.dt)
         up_z = -gravity[:, 2]
         terminated = (height < cfg.min_height) | (up_z < cfg.min_up_z)

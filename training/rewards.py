@@ -41,6 +41,9 @@ class RewardState:
     ground_rise: np.ndarray  #: (N,) ground ahead (along the torso's travel) minus under it (m)
     #: (N,) ground ahead along the commanded direction minus under the torso (m)
     command_rise: np.ndarray
+    #: (N,) w_z - w_cmd low-pass filtered over ``RewardConfig.yaw_drift_tau`` (rad/s): the
+    #: yaw rate averaged over gait cycles, which a heading drifts by
+    yaw_error_filtered: np.ndarray
 
 
 def _roll_pitch(gravity: np.ndarray) -> np.ndarray:
@@ -70,6 +73,13 @@ def lin_vel_tracking_fine(s: RewardState, c: RewardConfig) -> np.ndarray:
 def ang_vel_tracking_fine(s: RewardState, c: RewardConfig) -> np.ndarray:
     """exp(-(w_z - w_cmd)^2 / sigma_fine): straight lines, a yaw drift of 0.05 rad/s costs."""
     return np.exp(-np.square(s.ang_vel[:, 2] - s.command[:, 2]) / c.ang_vel_fine_sigma)
+
+
+def yaw_drift(s: RewardState, c: RewardConfig) -> np.ndarray:
+    """exp(-e_f^2 / sigma), e_f the gait-averaged yaw-rate error: the instantaneous
+    kernels barely tell a 0.02 rad/s drift (what a randomised robot's straight walk turns
+    by) from the tripod's own yaw swing, which is ten times larger."""
+    return np.exp(-np.square(s.yaw_error_filtered) / c.yaw_drift_sigma)
 
 
 def orientation_imitation(s: RewardState, c: RewardConfig) -> np.ndarray:
@@ -168,7 +178,7 @@ def foot_landing(s: RewardState, c: RewardConfig) -> np.ndarray:
 TERMS: dict[str, Callable[[RewardState, RewardConfig], np.ndarray]] = {
     f.__name__: f for f in (
         lin_vel_tracking, ang_vel_tracking, lin_vel_tracking_fine, ang_vel_tracking_fine,
-        orientation_imitation, height_imitation,
+        yaw_drift, orientation_imitation, height_imitation,
         position_imitation, base_orientation, collision, action_smoothing,
         action_smoothing_2nd, vertical_velocity, base_angular_velocity,
         climb_angular_velocity, climb_lin_vel_tracking, torque,

@@ -350,6 +350,28 @@ def test_the_ground_rise_looks_ahead_along_the_torsos_travel() -> None:
     assert rise[1] <= 0.0 and rise[2] == 0.0
 
 
+def test_the_yaw_error_filter_averages_over_its_time_constant_and_restarts_per_command(
+        ) -> None:
+    """``yaw_drift`` reads w_z - w_cmd low-pass filtered over ``yaw_drift_tau``, from the
+    torso rate the step measured; a new command starts the filter again at 0."""
+    tau = 0.5
+    rewards = RewardConfig(weights={'yaw_drift': 1.0}, yaw_drift_tau=tau)
+    env = HexapodBatchEnv(dataclasses.replace(SMALL, num_envs=2, episode_s=5.0), rewards,
+                          seed=0)
+    env.episode_steps[:] = 0  # no episode ends inside the test
+    env.command[:] = [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
+    env.yaw_error_lp[:] = 0.0
+    expected = np.zeros(2)
+    for _ in range(10):
+        env.step(np.zeros((2, NUM_JOINTS)))
+        rate = env._root()[3][:, 2]
+        expected += env.dt / tau * (rate - env.command[:, 2] - expected)
+    np.testing.assert_allclose(env.yaw_error_lp, expected, rtol=1e-9)
+    assert env.yaw_error_lp[0] < -0.1  # the unmet turn command shows as a negative error
+    env._sample_commands(np.array([0]))
+    assert env.yaw_error_lp[0] == 0.0 and env.yaw_error_lp[1] != 0.0
+
+
 def test_the_climb_speed_term_pays_where_the_command_faces_a_riser() -> None:
     """The env wires ``command_rise`` through the torso's heading: of three robots before a
     riser, the one commanded towards it and the one turned round and commanded backwards

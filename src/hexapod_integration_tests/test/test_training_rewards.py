@@ -23,7 +23,7 @@ def state(**overrides) -> RewardState:
         torque=np.zeros((n, 18)), qvel=np.zeros((n, 18)), qacc=np.zeros((n, 18)),
         ref_foot_pos=np.zeros((n, 6, 3)), ref_height=np.array([0.135]),
         ref_gravity=np.array([[0.0, 0.0, -1.0]]), ground_rise=np.zeros(n),
-        command_rise=np.zeros(n))
+        command_rise=np.zeros(n), yaw_error_filtered=np.zeros(n))
     fields.update(overrides)
     return RewardState(**fields)
 
@@ -40,6 +40,15 @@ def test_tracking_kernels() -> None:
               ang_vel=np.array([[0.0, 0.0, 0.3]]))
     assert term('lin_vel_tracking', s) == pytest.approx(math.exp(-(0.01 + 0.01) / 0.02))
     assert term('ang_vel_tracking', s) == pytest.approx(math.exp(-0.04 / 0.04))
+
+
+def test_yaw_drift_reads_the_filtered_yaw_error_not_the_instantaneous_rate() -> None:
+    swinging = state(ang_vel=np.array([[0.0, 0.0, 0.2]]), yaw_error_filtered=np.zeros(1))
+    drifting = state(yaw_error_filtered=np.array([0.02]))
+    assert term('yaw_drift', swinging) == pytest.approx(1.0)
+    assert term('yaw_drift', drifting) == pytest.approx(math.exp(-1.0))
+    assert term('yaw_drift', state(yaw_error_filtered=np.array([-0.02]))) == pytest.approx(
+        term('yaw_drift', drifting))
 
 
 def test_imitation_kernels() -> None:
@@ -78,7 +87,8 @@ def test_regularisers() -> None:
 
 
 def test_weights_signs_and_dt_scaling() -> None:
-    # every term is weighted in some stage (foot clearance from stage 2, landing in stage 3)
+    # every term is weighted in some stage (foot clearance from stage 2, landing and yaw
+    # drift in stage 3)
     assert set(STAGE1_REWARDS) | set(STAGE2_REWARDS) | set(STAGE3_REWARDS) == set(TERMS)
     assert not any(k.endswith('_imitation') for k in STAGE2_REWARDS)
     assert STAGE1_REWARDS['torque'] < 0 < STAGE1_REWARDS['lin_vel_tracking']
