@@ -161,11 +161,18 @@ class DriverStatus:
     state_to_goal_s: list[float] = dataclasses.field(default_factory=list)
     #: the longest cycle so far by phase (``DriverCore.slowest_cycle``)
     slowest_cycle: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: health reads left to a later cycle, the cycle being past ``HEALTH_BUDGET``
+    health_deferred: int = 0
 
 
 #: The parts of a control cycle, in order: the state read, the safety supervision and
 #: watchdog, the goal write, the health poll.
 CYCLE_PHASES = ('read', 'supervise', 'write', 'health')
+#: The health poll's read runs only in a cycle that has used less than this share of its
+#: period: a state read that waited out a timeout (~17 ms at 4 Mbps) leaves it to the next
+#: cycle instead of turning one slow read into an overrun (session-22 soak: 24.7 ms =
+#: read 16.5 + health 7.1). The poll is due once a second; a cycle's delay costs it nothing.
+HEALTH_BUDGET = 0.5
 
 
 class DriverCore:
@@ -218,6 +225,7 @@ class DriverCore:
         self.hardware_errors: dict[int, list[str]] = {}
         self.cycles = 0
         self.failed_cycles = 0
+        self.health_deferred = 0
         self.consecutive_failures = 0
         self.rejected_commands = 0
         self.last_rejection = ''
@@ -432,7 +440,10 @@ class DriverCore:
             marks.append(self._clock())
             self._write(start, reading)
             marks.append(self._clock())
-            self._health_step(start)
+            if marks[-1] - start < HEALTH_BUDGET * self.settings.period_s:
+                self._health_step(start)
+            else:
+                self.health_deferred += 1
         except PortLostError as exc:
             self._lose_port(exc)
             return CycleResult(None, self.state, self._clock() - start, self.port_lost)
@@ -675,4 +686,4 @@ class DriverCore:
             bus_time_s=list(self._bus_times),
             command_age_s=None if self._latest is None else now - self._latest[2],
             fast_sync=self.bus.use_fast_sync, state_to_goal_s=list(self._state_to_goal),
-            slowest_cycle=dict(self.slowest_cycle))
+            slowest_cycle=dict(self.slowest_cycle), health_deferred=self.health_deferred)

@@ -558,6 +558,7 @@ class DriverNode(LifecycleNode):
             'sync_reads': st.fallback_reads,
             'timeouts': st.bus_stats['timeouts'], 'corrupt': st.bus_stats['corrupt'],
             'write_failures': st.bus_stats['write_failures'],
+            'health_reads_deferred': st.health_deferred,
             'last_bus_error': st.last_bus_error,
             'rejected_commands': st.rejected_commands, 'last_rejection': st.last_rejection,
             'command_age_ms': ('none' if st.command_age_s is None

@@ -177,6 +177,35 @@ def test_the_health_poll_makes_one_read_per_cycle_and_checks_the_whole_poll(
     assert core.state is SafetyState.ACTIVE
 
 
+def test_a_cycle_whose_read_took_half_its_period_leaves_the_health_read_to_the_next(
+        emulator, make_core) -> None:
+    """A state read that waited out a timeout must not be followed by a health read in
+    the same cycle (the two overran the period in the soak): the poll's read moves to the
+    next cycle, counted, and the poll still completes."""
+    core, clock = make_core()
+    core.arm()
+    run(core, clock, 1 + len(HEALTH_PARTS))  # the first poll, complete
+    clock.advance(core.settings.health_period_s)
+    read_state = core.bus.read_state
+
+    def slow_read():
+        clock.advance(0.6 * PERIOD)
+        return read_state()
+
+    def health_reads() -> int:
+        settle(core)
+        return emulator.instruction_count(p.Instruction.SYNC_READ)
+    before = health_reads()
+    core.bus.read_state = slow_read
+    run(core, clock, 1)
+    core.bus.read_state = read_state
+    assert health_reads() == before and core.health_deferred == 1
+    assert core.last_cycle['health'] == 0.0
+    run(core, clock, len(HEALTH_PARTS))
+    assert health_reads() == before + len(HEALTH_PARTS)
+    assert core.status().health_deferred == 1 and core.state is SafetyState.ACTIVE
+
+
 def test_a_slow_cycle_is_split_into_its_phases(emulator, make_core) -> None:
     """The slowest cycle says which part took the time (here a state read held 150 ms)."""
     core, clock = make_core()
