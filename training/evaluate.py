@@ -98,12 +98,14 @@ def evaluate(model: pathlib.Path, terrain: str = 'flat', episodes: int = 20,
     }
 
 
-def _sweep(model: pathlib.Path, out_dir: pathlib.Path, quick: bool, latency_s: float) -> int:
-    from training.sweep import run_sweep, write
+def _sweep(model: pathlib.Path, out_dir: pathlib.Path, quick: bool, latency_s: float,
+           seed: int | None) -> int:
+    from training.sweep import SWEEP_SEED, run_sweep, write
     from training.tracking import onnx_policy
 
     base = dataclasses.replace(EnvConfig(), action_latency_s=(latency_s, latency_s))
-    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())), quick=quick, base=base)
+    report = run_sweep(onnx_policy(model, contract_for(EnvConfig())), quick=quick, base=base,
+                       seed=SWEEP_SEED if seed is None else seed)
     report['model'] = str(model)
     report['action_latency_s'] = latency_s
     path = write(report, out_dir, title=model.name)
@@ -138,14 +140,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--episodes', type=int, default=20)
     parser.add_argument('--episode-s', type=float, default=20.0)
     parser.add_argument('--rough-height', type=float, default=0.04)
-    parser.add_argument('--seed', type=int, default=123)
+    parser.add_argument('--seed', type=int, default=None,
+                        help='episodes\' seed (default 123); with --sweep, draws other '
+                        'randomised robots and bumps than make eval\'s (default '
+                        'training.sweep.SWEEP_SEED)')
     parser.add_argument('--out', type=pathlib.Path, default=None)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(name)s: %(message)s')
     if args.sweep:
-        return _sweep(args.model, args.out_dir, args.quick, args.latency)
+        return _sweep(args.model, args.out_dir, args.quick, args.latency, args.seed)
+    seed = 123 if args.seed is None else args.seed
     results = {t: evaluate(args.model, t, args.episodes, args.episode_s,
-                           rough_height=args.rough_height, seed=args.seed)
+                           rough_height=args.rough_height, seed=seed)
                for t in args.terrains}
     for name, r in results.items():
         LOG.info('%s: fall rate %.2f, lin-vel RMSE %.3f m/s, yaw-rate RMSE %.3f rad/s, '

@@ -35,6 +35,8 @@ COMBINED = ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (0.15, 0.0, 0.3), (0.15, 0.0, -
             (0.1, 0.05, 0.2), (0.1, -0.05, -0.2), (-0.1, 0.05, 0.2), (-0.1, -0.05, -0.2))
 ROUGH_COMMANDS = ((0.15, 0.0, 0.0), (-0.15, 0.0, 0.0), (0.0, 0.08, 0.0), (0.0, -0.08, 0.0))
 ROUGH_HEIGHTS = (0.04, 0.045, 0.05, 0.055, 0.06)
+#: Seed of make eval's randomised robots and bumps (`--seed` draws others).
+SWEEP_SEED = 2026
 YAW_DRIFT_LIMIT = 0.01
 MIRROR_LIMIT = 0.05
 AXES = ('vx', 'vy', 'wz')
@@ -145,7 +147,7 @@ def criteria(report: dict) -> dict[str, bool]:
 
 
 def run_sweep(policy: PolicyFn, *, robots: int = 10, hold_s: float = 10.0,
-              seed: int = 2026, quick: bool = False, base: EnvConfig | None = None) -> dict:
+              seed: int = SWEEP_SEED, quick: bool = False, base: EnvConfig | None = None) -> dict:
     """Every condition of the sweep; ``quick`` holds 6 s and uses 3 robots and 2 terrains;
     ``base``: the environment the conditions vary (an action latency, say)."""
     if quick:

@@ -206,3 +206,21 @@ def test_an_evaluation_can_hold_every_command_with_the_same_randomised_robots() 
     shared = physics()
     np.testing.assert_array_equal(shared[3:], drawn[:3])  # two commands, the same three robots
     np.testing.assert_array_equal(shared[:3], drawn[:3])
+
+
+@pytest.mark.parametrize('argv, seed', [([], 2026), (['--seed', '7'], 7)])
+def test_the_sweep_draws_make_evals_robots_unless_given_a_seed(monkeypatch, argv, seed) -> None:
+    """``--seed`` with ``--sweep`` draws other randomised robots and bumps (to check a
+    policy on robots it was not calibrated or judged on); without it, make eval's."""
+    import training.sweep
+    from training import evaluate
+
+    class Drawn(Exception):
+        pass
+
+    def fake_sweep(policy, **kwargs):
+        raise Drawn(kwargs['seed'])
+    monkeypatch.setattr(training.sweep, 'run_sweep', fake_sweep)
+    with pytest.raises(Drawn) as drawn:
+        evaluate.main(['--sweep', str(evaluate.SHIPPED), *argv])
+    assert drawn.value.args == (seed,)
