@@ -224,3 +224,26 @@ def test_the_sweep_draws_make_evals_robots_unless_given_a_seed(monkeypatch, argv
     with pytest.raises(Drawn) as drawn:
         evaluate.main(['--sweep', str(evaluate.SHIPPED), *argv])
     assert drawn.value.args == (seed,)
+
+
+def test_the_straight_walk_report_names_the_worst_mean_and_the_spread() -> None:
+    from training.straight import COMMANDS, yaw_figures
+
+    assert (COMMANDS[:, 2] == 0).all() and (np.count_nonzero(COMMANDS, axis=1) == 1).all()
+    wz = np.zeros((len(COMMANDS), 4))
+    wz[3] = [0.02, 0.02, -0.01, 0.01]  # mean 0.01, one robot 0.02
+    wz[6] = [-0.03, 0.03, -0.03, 0.03]  # mean 0, spread 0.03
+    figures = yaw_figures(wz)
+    assert figures['mean_abs_max'] == pytest.approx(0.01)
+    assert figures['any_robot_abs_max'] == pytest.approx(0.03)
+    assert figures['mean_per_command'][3] == pytest.approx(0.01)
+    expected_std = (np.std([0.02, 0.02, -0.01, 0.01]) + 0.03) / len(COMMANDS)
+    assert figures['robot_std_mean'] == pytest.approx(expected_std, abs=1e-4)
+
+
+def test_the_straight_walk_tool_refuses_a_missing_model(tmp_path) -> None:
+    from training.straight import main
+
+    with pytest.raises(SystemExit) as stop:
+        main([str(tmp_path / 'none.onnx')])
+    assert stop.value.code == 2
