@@ -215,7 +215,8 @@ def _in_soak(bus: list[tuple[float, dict[str, str]]], pol: list[tuple[float, dic
     (s from the soak's start, monotonic as the driver's clock) the slowest cycle was."""
     first_bus, last_bus = bus[0][1], bus[-1][1]
     out: dict = {k: int(last_bus[k]) - int(first_bus[k])
-                 for k in ('late_over_5ms', 'failed_cycles', 'timeouts', 'overruns')}
+                 for k in ('late_over_5ms', 'failed_cycles', 'timeouts', 'overruns',
+                           'health_reads_deferred')}
     out['policy_missed_deadlines'] = (int(pol[-1][1]['missed_deadlines'])
                                       - int(pol[0][1]['missed_deadlines']))
     out['gc_pauses_at_start'] = first_bus['gc_pauses']
@@ -288,7 +289,8 @@ def soak(duration_s: float, overrides: dict | None = None) -> dict:
                 'driver': {k: last_bus[k] for k in (
                     'state', 'late_max_ms', 'late_over_5ms', 'overruns', 'cycles',
                     'failed_cycles', 'timeouts', 'cycle_time_ms_max_total',
-                    'rate_hz_measured', 'commands_timed', 'slowest_cycle', 'gc_pauses')},
+                    'rate_hz_measured', 'commands_timed', 'slowest_cycle', 'gc_pauses',
+                    'health_reads_deferred')},
                 # state read on the bus -> the Goal Current written from it (the last
                 # 3000 commands): physics -> torque, but for the present values' age
                 # (at most one physics step) and the servo applying it (the next step)
