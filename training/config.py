@@ -231,7 +231,8 @@ STAGE2_LIN_VEL_SIGMA = 0.008
 #: Policy v7r: ``yaw_drift`` 1.5, the gait-averaged yaw-rate error: v7p's randomised robots
 #: walked straight commands turning by 0.015-0.03 rad/s each (the nominal robot 0.01), a
 #: drift its instantaneous kernels score 0.9 and more. (The randomised mean's straight line
-#: 0.0152 -> 0.0120 rad/s, the ascent 22.5 -> 19.9 % below the baseline.) v7s: 3.0.
+#: 0.0152 -> 0.0120 rad/s, the ascent 22.5 -> 19.9 % below the baseline.) v7s: 3.0 (the
+#: randomised mean's straight line 0.0081, the ascent 27.2 % below the baseline).
 STAGE3_REWARDS: Mapping[str, float] = {
     **STAGE2_REWARDS, 'lin_vel_tracking_fine': 3.0, 'ang_vel_tracking_fine': 1.5,
     'foot_landing': 0.0, 'climb_angular_velocity': -10.0, 'climb_lin_vel_tracking': 0.0,
