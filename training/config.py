@@ -510,8 +510,10 @@ def default_config(smoke: bool = False) -> TrainConfig:
     # strafed 0.04 m/s at 0.0337 left, 0.0361 right: a dead zone between 0.025 and 0.05).
     # (v7q: twelve fitting robots weighing 0.65 against the nominal robot's 0.35 moved the
     # nominal robot's yaw drift past the target, 0.0095 -> 0.0128, for 0.0152 -> 0.0128 on
-    # the randomised mean: training/README.md.)
-    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5), robots=8,
+    # the randomised mean: training/README.md.) v7s + 16-robot map: sixteen fitting robots at
+    # the nominal weight 0.5; on robots neither the fit nor the sweep drew, v7s's population
+    # turned 0.019 rad/s walking backward behind the 8-robot map and 0.009 behind this one.
+    calibration = CalibrationConfig(enabled=True, limits=(0.2, 0.14, 0.5), robots=16,
                                     iterations=5,
                                     vy_levels=(0.025, 0.035, 0.05, 0.07, 0.09, 0.1))
     if smoke:
