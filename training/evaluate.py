@@ -45,9 +45,13 @@ def eval_env_config(terrain: str, episodes: int, episode_s: float, rough_height:
                               rough_height=(rough_height, rough_height), curriculum_levels=1))
 
 
+#: Seed of the episodes' commands and robots (``--seed`` without ``--sweep``).
+EPISODE_SEED = 123
+
+
 def evaluate(model: pathlib.Path, terrain: str = 'flat', episodes: int = 20,
              episode_s: float = 20.0, settle_s: float = 2.0, rough_height: float = 0.04,
-             seed: int = 123) -> dict:
+             seed: int = EPISODE_SEED) -> dict:
     """Run ``episodes`` episodes on ``terrain``; return per-terrain figures."""
     cfg = eval_env_config(terrain, episodes, episode_s, rough_height)
     env = HexapodBatchEnv(cfg, RewardConfig(weights={}), seed=seed)
@@ -141,15 +145,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--episode-s', type=float, default=20.0)
     parser.add_argument('--rough-height', type=float, default=0.04)
     parser.add_argument('--seed', type=int, default=None,
-                        help='episodes\' seed (default 123); with --sweep, draws other '
-                        'randomised robots and bumps than make eval\'s (default '
+                        help=f'episodes\' seed (default {EPISODE_SEED}); with --sweep, draws '
+                        'other randomised robots and bumps than make eval\'s (default '
                         'training.sweep.SWEEP_SEED)')
     parser.add_argument('--out', type=pathlib.Path, default=None)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format='%(name)s: %(message)s')
     if args.sweep:
         return _sweep(args.model, args.out_dir, args.quick, args.latency, args.seed)
-    seed = 123 if args.seed is None else args.seed
+    seed = EPISODE_SEED if args.seed is None else args.seed
     results = {t: evaluate(args.model, t, args.episodes, args.episode_s,
                            rough_height=args.rough_height, seed=seed)
                for t in args.terrains}
